@@ -1,0 +1,166 @@
+"""The ``gausslab`` command."""
+
+import argparse
+import getpass
+import json
+import os
+import subprocess
+import sys
+
+from gausslab.settings import REPO_ROOT
+
+DEMO_DIR = REPO_ROOT / "var"
+
+
+def _migrate(_: argparse.Namespace) -> None:
+    from gausslab.migrate import upgrade
+
+    upgrade()
+    print("database is at the newest schema")
+
+
+def _serve(args: argparse.Namespace) -> None:
+    import uvicorn
+
+    uvicorn.run("gausslab.app:app", host=args.host, port=args.port, proxy_headers=True)
+
+
+def worker_command(queues: str, concurrency: int) -> list[str]:
+    return [
+        sys.executable, "-m", "celery", "-A", "workers.celery_app", "worker",
+        "--queues", queues, "--concurrency", str(concurrency), "--loglevel", "INFO",
+        "--without-gossip", "--without-mingle", "--without-heartbeat",
+    ]
+
+
+def all_queues() -> str:
+    from gausslab.settings import get_settings
+    from workers.celery_app import REPORTS_QUEUE, SOLVE_QUEUE, station_queue
+
+    return ",".join([station_queue(get_settings().station_name), SOLVE_QUEUE, REPORTS_QUEUE])
+
+
+def _worker(args: argparse.Namespace) -> None:
+    os.execv(sys.executable, worker_command(args.queues or all_queues(), args.concurrency))
+
+
+def _sim(args: argparse.Namespace) -> None:
+    from gausslab.sim.lab import run_sim
+
+    run_sim(args.descriptor, acceleration=args.acceleration, seed=args.seed)
+
+
+def _user_create(args: argparse.Namespace) -> None:
+    from gausslab.auth.service import create_user
+    from gausslab.db import session_scope
+
+    password = getpass.getpass("Password: ") if sys.stdin.isatty() else sys.stdin.readline()
+    password = password.rstrip("\r\n")
+    try:
+        with session_scope() as session:
+            user = create_user(session, email=args.email, password=password, role=args.role)
+            print(f"created {user.email} ({user.role})")
+    except ValueError as exc:
+        sys.exit(f"gausslab user create: {exc}")
+
+
+def _seed(_: argparse.Namespace) -> None:
+    from gausslab.db import session_scope
+    from gausslab.seed import seed_demo
+
+    with session_scope() as session:
+        seed_demo(session)
+
+
+def _openapi(_: argparse.Namespace) -> None:
+    from gausslab.app import create_app
+
+    print(json.dumps(create_app().openapi(), indent=2, sort_keys=True))
+
+
+def _demo(args: argparse.Namespace) -> None:
+    """Everything on one machine: SQLite, a folder broker, a worker, the virtual lab."""
+    DEMO_DIR.mkdir(exist_ok=True)
+    os.environ.setdefault("GAUSSLAB_MODE", "demo")
+    os.environ.setdefault("GAUSSLAB_DATABASE_URL", f"sqlite:///{DEMO_DIR / 'demo.sqlite'}")
+    os.environ.setdefault("GAUSSLAB_BROKER_URL", "filesystem://")
+    os.environ.setdefault("GAUSSLAB_STATION_FILE", str(DEMO_DIR / "station.json"))
+
+    import uvicorn
+
+    from gausslab.db import session_scope
+    from gausslab.migrate import upgrade
+    from gausslab.seed import DEMO_EMAIL, DEMO_PASSWORD, seed_demo
+    from gausslab.settings import get_settings
+    from gausslab.sim.lab import VirtualLab
+
+    settings = get_settings()
+    upgrade()
+    with session_scope() as session:
+        seed_demo(session)
+    with VirtualLab(seed=args.seed, acceleration=args.acceleration) as lab:
+        lab.write_descriptor(settings.station_file)
+        worker = subprocess.Popen(worker_command(all_queues(), concurrency=2))
+        try:
+            print(f"\nGausslab demo: http://{args.host}:{args.port}/")
+            print(f"log in as {DEMO_EMAIL} / {DEMO_PASSWORD}")
+            print(f"virtual lab running {args.acceleration:g}x faster than real time\n")
+            uvicorn.run("gausslab.app:app", host=args.host, port=args.port)
+        finally:
+            worker.terminate()
+            worker.wait(timeout=30)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="gausslab", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    commands.add_parser("migrate", help="upgrade the database to the newest schema").set_defaults(
+        func=_migrate
+    )
+    serve = commands.add_parser("serve", help="run the API and the built frontend")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.set_defaults(func=_serve)
+
+    worker = commands.add_parser("worker", help="run a Celery worker")
+    worker.add_argument("--queues", help="comma-separated; default: this station, solve, reports")
+    worker.add_argument("--concurrency", type=int, default=2)
+    worker.set_defaults(func=_worker)
+
+    sim = commands.add_parser("sim", help="run the virtual lab (emulated instruments)")
+    sim.add_argument("--descriptor", default=str(DEMO_DIR / "station.json"))
+    sim.add_argument("--acceleration", type=float, default=200.0)
+    sim.add_argument("--seed", type=int, default=1)
+    sim.set_defaults(func=_sim)
+
+    demo = commands.add_parser("demo", help="run everything embedded, with the virtual lab")
+    demo.add_argument("--host", default="127.0.0.1")
+    demo.add_argument("--port", type=int, default=8000)
+    demo.add_argument("--acceleration", type=float, default=200.0)
+    demo.add_argument("--seed", type=int, default=1)
+    demo.set_defaults(func=_demo)
+
+    user = commands.add_parser("user", help="manage users").add_subparsers(
+        dest="user_command", required=True
+    )
+    create = user.add_parser("create", help="create a user; the password is read from stdin")
+    create.add_argument("email")
+    create.add_argument(
+        "--role", required=True,
+        choices=["admin", "technician", "reviewer", "signer", "auditor"],
+    )
+    create.set_defaults(func=_user_create)
+
+    commands.add_parser("seed", help="add the demo data").set_defaults(func=_seed)
+    commands.add_parser("openapi", help="print the OpenAPI schema").set_defaults(func=_openapi)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
+    args.func(args)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,136 @@
+"""Byte transports injected into the instrument drivers.
+
+A driver only knows the :class:`Transport` protocol, so the same driver runs
+on a real serial port, on a virtual-lab pseudo-terminal, or wrapped in a
+:class:`RecordingTransport` that logs every byte for protocol tests and
+debugging.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Literal, Protocol
+
+import serial
+
+from gausslab.hardware.errors import InstrumentError, InstrumentTimeout
+
+
+class Transport(Protocol):
+    """A byte stream to one instrument."""
+
+    def write(self, data: bytes) -> None:
+        """Send ``data`` as is."""
+        ...
+
+    def read_line(self, timeout: float, terminator: bytes = b"\n") -> bytes:
+        """Return the next line including ``terminator``; wait at most ``timeout`` wall s."""
+        ...
+
+    def clear_input(self) -> None:
+        """Discard everything received but not yet read."""
+        ...
+
+    def close(self) -> None:
+        """Release the port; never raises."""
+        ...
+
+
+class SerialTransport:
+    """A serial port (real RS-232/USB adapter or a virtual-lab pty) through pyserial.
+
+    Parameters
+    ----------
+    port : device path, e.g. ``/dev/ttyUSB0`` or ``/dev/pts/7``.
+    baudrate : bits per second (ignored by ptys, required by real ports).
+    exclusive : lock the port (flock) so two processes cannot drive the same
+        instrument at once.
+    """
+
+    # pyserial reconfigures the port (tcsetattr) whenever its timeout changes,
+    # so read_line polls with a fixed short timeout and keeps its own deadline.
+    _POLL_S = 0.02
+
+    def __init__(self, port: str, baudrate: int = 9600, *, exclusive: bool = True) -> None:
+        self.port = port
+        try:
+            self._serial = serial.Serial(
+                port, baudrate, timeout=self._POLL_S, write_timeout=2.0, exclusive=exclusive
+            )
+        except (serial.SerialException, OSError) as exc:
+            raise InstrumentError(f"cannot open serial port {port}: {exc}") from exc
+        # Bytes after the last terminator are kept for the next read_line, so a
+        # timeout in the middle of a line does not corrupt the following one.
+        self._buffer = bytearray()
+
+    def write(self, data: bytes) -> None:
+        try:
+            self._serial.write(data)
+            self._serial.flush()
+        except (serial.SerialException, OSError) as exc:
+            raise InstrumentError(f"write to {self.port} failed: {exc}") from exc
+
+    def read_line(self, timeout: float, terminator: bytes = b"\n") -> bytes:
+        deadline = time.monotonic() + timeout
+        while True:
+            end = self._buffer.find(terminator)
+            if end >= 0:
+                end += len(terminator)
+                line = bytes(self._buffer[:end])
+                del self._buffer[:end]
+                return line
+            if time.monotonic() >= deadline:
+                received = bytes(self._buffer)
+                raise InstrumentTimeout(
+                    f"no complete line from {self.port} within {timeout:g} s"
+                    f" (received {received!r})",
+                    received,
+                )
+            try:
+                self._buffer += self._serial.read(self._serial.in_waiting or 1)
+            except (serial.SerialException, OSError) as exc:
+                raise InstrumentError(f"read from {self.port} failed: {exc}") from exc
+
+    def clear_input(self) -> None:
+        self._buffer.clear()
+        try:
+            self._serial.reset_input_buffer()
+        except (serial.SerialException, OSError) as exc:
+            raise InstrumentError(f"clearing input of {self.port} failed: {exc}") from exc
+
+    def close(self) -> None:
+        try:
+            self._serial.close()
+        except Exception:  # noqa: BLE001 - closing must not mask the original fault
+            pass
+
+
+class RecordingTransport:
+    """Wrap a transport and log every byte written and every line read.
+
+    ``log`` holds ``("write", bytes)`` and ``("read", bytes)`` entries in order.
+    """
+
+    def __init__(self, inner: Transport) -> None:
+        self.inner = inner
+        self.log: list[tuple[Literal["write", "read"], bytes]] = []
+
+    @property
+    def written(self) -> bytes:
+        """All bytes written so far, concatenated."""
+        return b"".join(data for kind, data in self.log if kind == "write")
+
+    def write(self, data: bytes) -> None:
+        self.log.append(("write", data))
+        self.inner.write(data)
+
+    def read_line(self, timeout: float, terminator: bytes = b"\n") -> bytes:
+        line = self.inner.read_line(timeout, terminator)
+        self.log.append(("read", line))
+        return line
+
+    def clear_input(self) -> None:
+        self.inner.clear_input()
+
+    def close(self) -> None:
+        self.inner.close()

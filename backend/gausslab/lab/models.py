@@ -1,0 +1,51 @@
+from datetime import date, datetime
+
+from sqlalchemy import Date, ForeignKey, String, UniqueConstraint
+from sqlalchemy.orm import Mapped, mapped_column, relationship
+
+from gausslab.db import Base, UTCDateTime, utcnow
+
+
+class CoilSystem(Base):
+    __tablename__ = "coil_systems"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), unique=True)
+    kind: Mapped[str] = mapped_column(String(50))  # helmholtz, braunbek, maxwell, ...
+    description: Mapped[str] = mapped_column(default="")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+    axes: Mapped[list["CoilAxis"]] = relationship(
+        back_populates="coil_system", order_by="CoilAxis.name", cascade="all, delete-orphan"
+    )
+
+    def axis(self, name: str) -> "CoilAxis | None":
+        return next((a for a in self.axes if a.name == name), None)
+
+
+class CoilAxis(Base):
+    __tablename__ = "coil_axes"
+    __table_args__ = (UniqueConstraint("coil_system_id", "name"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    coil_system_id: Mapped[int] = mapped_column(ForeignKey("coil_systems.id", ondelete="CASCADE"))
+    name: Mapped[str] = mapped_column(String(10))  # X, Y, Z
+    orientation: Mapped[str] = mapped_column(String(50))  # e.g. "N-S", "E-W", "vertical"
+    approx_constant_nt_per_a: Mapped[float]
+    resistance_ohm: Mapped[float]
+    max_current_a: Mapped[float]
+
+    coil_system: Mapped[CoilSystem] = relationship(back_populates="axes")
+
+
+class Instrument(Base):
+    __tablename__ = "instruments"
+    __table_args__ = (UniqueConstraint("make", "model", "serial"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    kind: Mapped[str] = mapped_column(String(50))  # overhauser, current_source, voltmeter, ...
+    make: Mapped[str] = mapped_column(String(100))
+    model: Mapped[str] = mapped_column(String(100))
+    serial: Mapped[str] = mapped_column(String(100))
+    calibration_due: Mapped[date | None] = mapped_column(Date())
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)

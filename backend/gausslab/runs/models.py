@@ -1,0 +1,109 @@
+from datetime import datetime
+from enum import StrEnum
+from typing import Any
+
+from sqlalchemy import JSON, BigInteger, ForeignKey, Index, Integer, String, UniqueConstraint
+from sqlalchemy.orm import Mapped, mapped_column, relationship
+
+from gausslab.auth.models import User
+from gausslab.db import Base, UTCDateTime, utcnow
+from gausslab.lab.models import CoilAxis, CoilSystem
+
+
+class RunState(StrEnum):
+    draft = "draft"
+    queued = "queued"
+    running = "running"
+    acquired = "acquired"
+    solving = "solving"
+    solved = "solved"
+    reviewed = "reviewed"
+    approved = "approved"
+    aborted = "aborted"
+    failed = "failed"
+
+
+class Procedure(StrEnum):
+    coil_constant = "coil_constant"
+
+
+class Run(Base):
+    __tablename__ = "runs"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    procedure: Mapped[Procedure] = mapped_column(String(40))
+    state: Mapped[RunState] = mapped_column(String(20), default=RunState.draft)
+    coil_system_id: Mapped[int] = mapped_column(ForeignKey("coil_systems.id"))
+    axis_id: Mapped[int] = mapped_column(ForeignKey("coil_axes.id"))
+    operator_id: Mapped[int] = mapped_column(ForeignKey("users.id"))
+    station: Mapped[str] = mapped_column(String(100))
+    # The validated sequence parameters the run was started with (procedure specific).
+    parameters: Mapped[dict[str, Any]] = mapped_column(JSON)
+    progress: Mapped[float] = mapped_column(default=0.0)  # 0..1 of the planned steps
+    error: Mapped[str | None]
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+
+    coil_system: Mapped[CoilSystem] = relationship()
+    axis: Mapped[CoilAxis] = relationship()
+    operator: Mapped[User] = relationship()
+    steps: Mapped[list["RunStep"]] = relationship(order_by="RunStep.index")
+    result: Mapped["Result | None"] = relationship(back_populates="run")
+
+    @property
+    def axis_name(self) -> str:
+        return self.axis.name
+
+    @property
+    def operator_email(self) -> str:
+        return self.operator.email
+
+
+class RunStep(Base):
+    """One excitation step as it was carried out (the segmentation schedule)."""
+
+    __tablename__ = "run_steps"
+    __table_args__ = (UniqueConstraint("run_id", "index"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    index: Mapped[int]
+    repetition: Mapped[int]
+    commanded_current_a: Mapped[float]
+    started_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    ended_at: Mapped[datetime] = mapped_column(UTCDateTime())
+
+
+class Sample(Base):
+    """One raw reading of a time record; never updated or deleted."""
+
+    __tablename__ = "samples"
+    __table_args__ = (Index("ix_samples_run_id_id", "run_id", "id"),)
+
+    # BIGINT on PostgreSQL; SQLite autoincrements only an INTEGER primary key.
+    id: Mapped[int] = mapped_column(BigInteger().with_variant(Integer(), "sqlite"), primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    time: Mapped[datetime] = mapped_column(UTCDateTime())
+    channel: Mapped[str] = mapped_column(String(40))  # field_nt, current_a, quality
+    value: Mapped[float]
+    step: Mapped[int | None]
+
+
+class Result(Base):
+    __tablename__ = "results"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id"), unique=True)
+    quantity: Mapped[str] = mapped_column(String(100))
+    unit: Mapped[str] = mapped_column(String(20))
+    value: Mapped[float]
+    standard_uncertainty: Mapped[float]
+    coverage_factor: Mapped[float]
+    expanded_uncertainty: Mapped[float]
+    # Everything else the solve reported: per-repetition values, exclusions, n, s, method.
+    details: Mapped[dict[str, Any]] = mapped_column(JSON)
+    software_version: Mapped[str] = mapped_column(String(40))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+    run: Mapped[Run] = relationship(back_populates="result")

@@ -1,0 +1,49 @@
+from typing import Annotated
+
+from fastapi import APIRouter, Query, status
+
+from gausslab.deps import CurrentUser, Operator, SessionDep
+from gausslab.pagination import Page, Paging, paginate
+from gausslab.runs import service
+from gausslab.runs.schemas import CoilConstantRunCreate, RunRead, SamplePage, SampleRead
+from gausslab.settings import get_settings
+from workers import dispatch
+
+router = APIRouter(prefix="/runs", tags=["runs"])
+
+
+@router.post("", status_code=status.HTTP_201_CREATED)
+def start_run(session: SessionDep, user: Operator, data: CoilConstantRunCreate) -> RunRead:
+    """Validate and queue a run on the station's worker."""
+    run = service.create_coil_constant_run(
+        session, data, operator=user, station=get_settings().station_name
+    )
+    session.commit()  # the worker must find the run: enqueue only after commit
+    dispatch.acquire(run.id, station=run.station)
+    return RunRead.model_validate(run)
+
+
+@router.get("")
+def list_runs(session: SessionDep, _: CurrentUser, paging: Paging) -> Page[RunRead]:
+    return paginate(session, service.runs_query(), paging, RunRead)
+
+
+@router.get("/{run_id}")
+def get_run(session: SessionDep, _: CurrentUser, run_id: int) -> RunRead:
+    return RunRead.model_validate(service.get_run(session, run_id))
+
+
+@router.get("/{run_id}/samples")
+def get_samples(
+    session: SessionDep,
+    _: CurrentUser,
+    run_id: int,
+    after_id: Annotated[int, Query(ge=0)] = 0,
+    limit: Annotated[int, Query(ge=1, le=service.MAX_SAMPLE_PAGE)] = 5000,
+) -> SamplePage:
+    """The time record in insertion order; poll with ``after_id`` for live updates."""
+    samples = service.samples_after(session, run_id, after_id=after_id, limit=limit)
+    return SamplePage(
+        items=[SampleRead.model_validate(s) for s in samples],
+        next_after_id=samples[-1].id if samples else after_id,
+    )

@@ -1,0 +1,94 @@
+"""Runs: creation with validation before anything is energised, queries, time records."""
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session, selectinload
+
+from gausslab.auth.models import User
+from gausslab.errors import Invalid, NotFound
+from gausslab.lab.models import CoilSystem
+from gausslab.runs.models import Result, Run, RunState, Sample
+from gausslab.runs.schemas import CoilConstantRunCreate
+
+# Overhauser magnetometer range (GSM-19: 20–120 µT) and the ambient field assumed for the
+# range check until sites carry their own ambient vector.
+MAGNETOMETER_RANGE_NT = (20_000.0, 120_000.0)
+ASSUMED_AMBIENT_NT = 50_000.0
+MAX_SAMPLE_PAGE = 20_000
+
+
+def check_magnetometer_range(*, coil_field_nt: float, ambient_nt: float = ASSUMED_AMBIENT_NT):
+    """Refuse a step whose total field could exceed the magnetometer's range.
+
+    Only the upper bound is checked: the lower bound depends on the direction of the
+    site's ambient vector, which sites do not carry yet.
+    """
+    high = MAGNETOMETER_RANGE_NT[1]
+    if ambient_nt + coil_field_nt > high:
+        raise Invalid(
+            f"the coil field of about {coil_field_nt:.0f} nT plus an ambient field of "
+            f"{ambient_nt:.0f} nT could reach {ambient_nt + coil_field_nt:.0f} nT, above the "
+            f"magnetometer's {high:.0f} nT; lower the current"
+        )
+
+
+def create_coil_constant_run(
+    session: Session, data: CoilConstantRunCreate, *, operator: User, station: str
+) -> Run:
+    coil_system = session.get(CoilSystem, data.coil_system_id)
+    if coil_system is None:
+        raise Invalid(f"coil_system_id: coil system {data.coil_system_id} does not exist")
+    axis = coil_system.axis(data.axis)
+    if axis is None:
+        names = ", ".join(a.name for a in coil_system.axes)
+        raise Invalid(f"axis: coil system {coil_system.name!r} has no axis {data.axis!r} ({names})")
+    if data.current_a > axis.max_current_a:
+        raise Invalid(
+            f"current_a: {data.current_a} A is above the maximum current of axis {axis.name} "
+            f"({axis.max_current_a} A)"
+        )
+    check_magnetometer_range(coil_field_nt=axis.approx_constant_nt_per_a * data.current_a)
+    run = Run(
+        procedure=data.procedure,
+        state=RunState.queued,
+        coil_system=coil_system,
+        axis=axis,
+        operator=operator,
+        station=station,
+        parameters=data.model_dump(mode="json", exclude={"procedure", "coil_system_id", "axis"}),
+    )
+    session.add(run)
+    session.flush()
+    return run
+
+
+def runs_query():
+    return (
+        select(Run)
+        .options(selectinload(Run.axis), selectinload(Run.operator), selectinload(Run.result))
+        .order_by(Run.id.desc())
+    )
+
+
+def get_run(session: Session, run_id: int) -> Run:
+    run = session.get(Run, run_id)
+    if run is None:
+        raise NotFound(f"run {run_id} does not exist")
+    return run
+
+
+def get_result(session: Session, run_id: int) -> Result:
+    run = get_run(session, run_id)
+    if run.result is None:
+        raise Invalid(f"run {run_id} has no result yet (state: {run.state})")
+    return run.result
+
+
+def samples_after(session: Session, run_id: int, *, after_id: int, limit: int) -> list[Sample]:
+    get_run(session, run_id)
+    query = (
+        select(Sample)
+        .where(Sample.run_id == run_id, Sample.id > after_id)
+        .order_by(Sample.id)
+        .limit(min(limit, MAX_SAMPLE_PAGE))
+    )
+    return list(session.scalars(query))

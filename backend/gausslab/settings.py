@@ -1,0 +1,40 @@
+"""Settings from the environment (prefix ``GAUSSLAB_``); one instance per process."""
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic import model_validator
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+# Demo/test only: anything else must set GAUSSLAB_SECRET_KEY.
+INSECURE_DEFAULT_SECRET = "insecure-demo-secret-change-me"
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="GAUSSLAB_")
+
+    mode: str = "production"  # production | demo | test
+    database_url: str = "postgresql+psycopg://postgres@127.0.0.1:5432/gausslab"
+    broker_url: str = "redis://127.0.0.1:6379/0"
+    secret_key: str = INSECURE_DEFAULT_SECRET
+    access_token_minutes: int = 12 * 60
+    # JSON descriptor of the lab station (instruments, ports) the station worker drives.
+    station_file: Path = REPO_ROOT / "var" / "station.json"
+    station_name: str = "sim"
+    frontend_dist: Path = REPO_ROOT / "frontend" / "dist"
+    lab_name: str = "Gausslab Magnetic Calibration Laboratory"
+
+    @model_validator(mode="after")
+    def _refuse_default_secret(self) -> "Settings":
+        if self.mode == "production" and self.secret_key == INSECURE_DEFAULT_SECRET:
+            raise ValueError(
+                "GAUSSLAB_SECRET_KEY must be set outside demo/test mode "
+                "(set GAUSSLAB_MODE=demo for the embedded demo)"
+            )
+        return self
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()

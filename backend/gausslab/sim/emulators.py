@@ -1,0 +1,281 @@
+"""Instrument emulators speaking the real bytes on pseudo-terminals.
+
+Each emulator owns the master end of a pty and runs in its own thread; the
+drivers open the slave end (``port``, e.g. ``/dev/pts/7``) with pyserial,
+exactly as they would open a real serial port. The byte formats are those
+documented in :mod:`gausslab.hardware.gsm19` and
+:mod:`gausslab.hardware.current_source`.
+
+Faults for tests (``emulator.fault = ...``, or ``VirtualLab.inject_fault``):
+
+- magnetometer: ``"silent"`` (stops sending), ``"garbage"`` (sends
+  unparseable lines), ``"low_quality"`` (quality number 20);
+- current source: ``"no_response"`` (ignores every command, like a pulled
+  cable), ``"garbage"`` (answers every query with junk).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import logging
+import math
+import os
+import select
+import struct
+import termios
+import threading
+import tty
+from collections import deque
+from datetime import datetime, timedelta
+
+from gausslab.hardware.clock import AcceleratedClock
+from gausslab.sim.world import World
+
+log = logging.getLogger(__name__)
+
+# Readings nobody collects are dropped once this much is queued, as on a
+# serial line with no listener, rather than blocking or tearing a line.
+_MAX_QUEUED_BYTES = 2048
+
+
+class PtyPort:
+    """A pseudo-terminal pair: the emulator uses the master, drivers open ``port``."""
+
+    def __init__(self) -> None:
+        self.master, self._slave = os.openpty()
+        # Raw mode before any driver opens the port: no echo of our own
+        # output back to us, no line editing, CR/LF passed through unchanged.
+        tty.setraw(self._slave, termios.TCSANOW)
+        os.set_blocking(self.master, False)
+        self.port = os.ttyname(self._slave)
+
+    def queued(self) -> int:
+        """Bytes sent to the slave side and not yet read by the driver."""
+        raw = fcntl.ioctl(self._slave, termios.FIONREAD, b"\0\0\0\0")
+        return struct.unpack("i", raw)[0]
+
+    def send(self, data: bytes) -> bool:
+        """Write ``data`` whole, or drop it if the driver is not reading; True if sent."""
+        if self.queued() + len(data) > _MAX_QUEUED_BYTES:
+            return False
+        try:
+            os.write(self.master, data)
+        except BlockingIOError:
+            return False
+        return True
+
+    def receive(self, timeout: float) -> bytes:
+        """Bytes the driver wrote, waiting at most ``timeout`` s (b"" if none)."""
+        ready, _, _ = select.select([self.master], [], [], timeout)
+        if not ready:
+            return b""
+        try:
+            return os.read(self.master, 4096)
+        except (BlockingIOError, OSError):
+            return b""
+
+    def close(self) -> None:
+        for fd in (self.master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+
+class _Emulator:
+    """A device thread on a pty."""
+
+    faults: tuple[str, ...] = ()
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.pty = PtyPort()
+        self._fault: str | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run_logged, name=name, daemon=True)
+
+    @property
+    def port(self) -> str:
+        return self.pty.port
+
+    @property
+    def fault(self) -> str | None:
+        """The injected fault, or None for normal operation."""
+        return self._fault
+
+    @fault.setter
+    def fault(self, fault: str | None) -> None:
+        if fault is not None and fault not in self.faults:
+            raise ValueError(f"{self.name}: unknown fault {fault!r} (use one of {self.faults})")
+        self._fault = fault
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=5)
+        self.pty.close()
+
+    def _run_logged(self) -> None:
+        try:
+            self._run()
+        except Exception:
+            log.exception("%s emulator crashed", self.name)
+
+    def _run(self) -> None:
+        raise NotImplementedError
+
+
+class GSM19Emulator(_Emulator):
+    """GSM-19 in continuous mode: one line per ``cycle_s`` of simulated time.
+
+    Readings are taken on a grid aligned to whole tenths of a second, stamped
+    with the simulated UTC time from ``clock``.
+    """
+
+    faults = ("silent", "garbage", "low_quality")
+
+    def __init__(self, world: World, clock: AcceleratedClock, *, cycle_s: float = 3.0) -> None:
+        tenths = round(cycle_s * 10)
+        if tenths < 1 or not math.isclose(tenths, cycle_s * 10):
+            raise ValueError(f"cycle_s must be a multiple of 0.1 s, got {cycle_s!r}")
+        super().__init__("magnetometer")
+        self.world = world
+        self.clock = clock
+        self.cycle = timedelta(milliseconds=100 * tenths)
+        self.sent = 0  #: lines written
+        self.dropped = 0  #: lines dropped because nobody was reading
+
+    def line(self, t: datetime) -> bytes:
+        """Take the reading at ``t`` and format it (exact bytes, CR LF)."""
+        field_nt, quality = self.world.measure_total_field(t)
+        if self.fault == "garbage":
+            return b"19#5\x0012.3 4853?.17 X9\r\n"
+        if self.fault == "low_quality":
+            quality = min(quality, 20)
+        return (
+            f"{t:%H%M%S}.{t.microsecond // 100_000} {field_nt:08.2f} {quality:02d}\r\n"
+        ).encode("ascii")
+
+    def _run(self) -> None:
+        now = self.clock.now()
+        # First tick: the next whole tenth of a second.
+        tick = now.replace(microsecond=0) + timedelta(
+            microseconds=-(-now.microsecond // 100_000) * 100_000
+        )
+        while not self._stop.is_set():
+            lag = (self.clock.now() - tick) / self.cycle
+            if lag < 0:
+                self._stop.wait(-lag * self.cycle.total_seconds() / self.clock.acceleration)
+                continue
+            if lag > 10:
+                # Far behind (the process was starved): skip the missed cycles
+                # like an instrument would, staying on the grid.
+                tick += int(lag) * self.cycle
+            line = self.line(tick)
+            if self.fault != "silent":
+                if self.pty.send(line):
+                    self.sent += 1
+                else:
+                    self.dropped += 1
+            tick += self.cycle
+
+
+def format_number(value: float) -> str:
+    """SCPI number format of the emulated source, e.g. ``+9.50012E-01``."""
+    return f"{value:+.5E}"
+
+
+class ScpiCurrentSourceEmulator(_Emulator):
+    """SCPI current source feeding coil ``axis`` of the world.
+
+    Parameters
+    ----------
+    world : the physics model whose coil current this source sets.
+    axis : "X", "Y" or "Z".
+    compliance_a : hardware limit in A; larger setpoints give error -222.
+    gain_error : relative error of the output current (true = set·(1+gain)+offset).
+    offset_a : output offset in A.
+    """
+
+    faults = ("no_response", "garbage")
+
+    def __init__(
+        self,
+        world: World,
+        axis: str,
+        *,
+        compliance_a: float = 2.2,
+        gain_error: float = 30e-6,
+        offset_a: float = 4e-6,
+    ) -> None:
+        super().__init__(f"current_source {axis}")
+        self.world = world
+        self.axis = axis
+        self.compliance_a = compliance_a
+        self.gain_error = gain_error
+        self.offset_a = offset_a
+        self.idn = f"GAUSSLAB,VCS-2A,SIM-{axis},0.1.0"
+        self.setpoint_a = 0.0
+        self.output_on = False
+        self.errors: deque[str] = deque(maxlen=16)
+        self.received: deque[bytes] = deque(maxlen=1000)  #: last command lines received
+
+    def _apply(self) -> None:
+        actual = self.setpoint_a * (1 + self.gain_error) + self.offset_a if self.output_on else 0.0
+        self.world.set_current(self.axis, actual)
+
+    def handle(self, line: bytes) -> bytes | None:
+        """Execute one command line (without LF); return the response bytes or None."""
+        text = line.decode("ascii", "replace").strip()
+        header, _, argument = text.partition(" ")
+        header, argument = header.upper(), argument.strip()
+        response: str | None = None
+        if header == "*IDN?":
+            response = self.idn
+        elif header == "SOUR:CURR?":
+            response = format_number(self.setpoint_a)
+        elif header == "SOUR:CURR":
+            try:
+                value = float(argument)
+            except ValueError:
+                self.errors.append('-104,"Data type error"')
+            else:
+                if not math.isfinite(value) or abs(value) > self.compliance_a:
+                    self.errors.append('-222,"Data out of range"')
+                else:
+                    self.setpoint_a = value
+                    self._apply()
+        elif header == "OUTP" and argument.upper() in ("ON", "1", "OFF", "0"):
+            self.output_on = argument.upper() in ("ON", "1")
+            self._apply()
+        elif header == "OUTP":
+            self.errors.append('-104,"Data type error"')
+        elif header == "OUTP?":
+            response = "1" if self.output_on else "0"
+        elif header == "MEAS:CURR?":
+            response = format_number(self.world.sample_current_a(self.axis))
+        elif header == "SYST:ERR?":
+            response = self.errors.popleft() if self.errors else '0,"No error"'
+        else:
+            self.errors.append('-113,"Undefined header"')
+        if response is None:
+            return None
+        if self.fault == "garbage":
+            return b"\xfe#?E+\n"
+        return response.encode("ascii") + b"\n"
+
+    def _run(self) -> None:
+        pending = b""
+        while not self._stop.is_set():
+            pending += self.pty.receive(timeout=0.05)
+            *lines, pending = pending.split(b"\n")
+            for line in lines:
+                if self.fault == "no_response":
+                    continue
+                self.received.append(line + b"\n")
+                response = self.handle(line)
+                if response is not None:
+                    self.pty.send(response)
