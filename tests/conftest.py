@@ -144,9 +144,11 @@ class Process:
                     seen.set()
 
         threading.Thread(target=pump, daemon=True).start()
-        if not seen.wait(timeout):
-            self.stop()
-            pytest.fail(f"{command[:4]} not ready in {timeout} s:\n{''.join(self.output[-40:])}")
+        deadline = time.monotonic() + timeout
+        while not seen.wait(0.2):
+            if self.popen.poll() is not None or time.monotonic() > deadline:
+                self.stop()
+                pytest.fail(f"{command[:6]} did not start:\n{''.join(self.output[-40:])}")
 
     def stop(self) -> None:
         self.popen.terminate()

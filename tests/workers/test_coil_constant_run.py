@@ -1,0 +1,129 @@
+"""A coil-constant run end to end on real components: API → Redis → Celery worker →
+virtual lab over ptys → PostgreSQL → solve → certificate."""
+
+import io
+
+import pytest
+from pypdf import PdfReader
+
+from gausslab.sim.world import TRUE_CONSTANTS_NT_PER_A
+from tests.helpers import wait_for
+
+FINISHED = {"solved", "failed", "aborted"}
+
+
+@pytest.fixture(scope="module")
+def demo_system(client, auth_headers, demo_data):
+    systems = client.get("/api/v1/coil-systems", headers=auth_headers).json()["items"]
+    return next(s for s in systems if "virtual lab" in s["name"])
+
+
+def start_run(client, headers, system, **changes):
+    body = {"coil_system_id": system["id"], "axis": "X", "current_a": 0.95,
+            "repetitions": 6, "dwell_s": 12, "dead_band_s": 3} | changes
+    response = client.post("/api/v1/runs", json=body, headers=headers)
+    assert response.status_code == 201, response.text
+    assert response.json()["state"] == "queued"
+    return response.json()
+
+
+def wait_finished(client, headers, run_id, timeout=60.0):
+    def finished():
+        run = client.get(f"/api/v1/runs/{run_id}", headers=headers).json()
+        return run if run["state"] in FINISHED else None
+
+    return wait_for(finished, timeout=timeout, what=f"run {run_id} to finish")
+
+
+def all_samples(client, headers, run_id):
+    samples, after = [], 0
+    while page := client.get(f"/api/v1/runs/{run_id}/samples", params={"after_id": after},
+                             headers=headers).json()["items"]:
+        samples += page
+        after = page[-1]["id"]
+    return samples
+
+
+def test_run_is_acquired_solved_and_certified(client, auth_headers, demo_system,
+                                              celery_worker, virtual_lab):
+    run = wait_finished(client, auth_headers, start_run(client, auth_headers, demo_system)["id"])
+    assert run["state"] == "solved", run["error"]
+    assert run["progress"] == 1.0
+
+    # The closing zero makes 3·6 + 1 steps; with a 3 s cycle and 12 s dwell, ~4 readings each.
+    samples = all_samples(client, auth_headers, run["id"])
+    fields = [s for s in samples if s["channel"] == "field_nt"]
+    assert sorted({s["step"] for s in fields}) == list(range(19))
+    assert len(fields) >= 19 * 3
+    times = [s["time"] for s in fields]
+    assert times == sorted(times)
+    currents = [s["value"] for s in samples if s["channel"] == "current_a"]
+    assert max(currents) == pytest.approx(0.95, abs=0.01)
+    assert min(currents) == pytest.approx(-0.95, abs=0.01)
+
+    result = run["result"]
+    assert result["unit"] == "nT/A" and result["details"]["n"] == 6
+    # The virtual lab's true constant, recovered to its noise (0.05 nT on ~50 µT).
+    assert result["value"] == pytest.approx(TRUE_CONSTANTS_NT_PER_A["X"], rel=2e-5)
+    assert result["expanded_uncertainty"] == pytest.approx(2 * result["standard_uncertainty"])
+    assert 0 < result["standard_uncertainty"] < 1.0
+
+    # The coils are left de-energised.
+    source = virtual_lab.current_sources["X"]
+    assert source.setpoint_a == 0.0 and source.output_on is False
+
+    issued = client.post(f"/api/v1/runs/{run['id']}/certificate", headers=auth_headers)
+    assert issued.status_code == 200, issued.text
+    certificate = issued.json()
+    again = client.post(f"/api/v1/runs/{run['id']}/certificate", headers=auth_headers).json()
+    assert again == certificate  # issued once
+    pdf = client.get(f"/api/v1/certificates/{certificate['id']}/pdf", headers=auth_headers)
+    assert pdf.headers["content-type"] == "application/pdf"
+    text = "".join(page.extract_text() for page in PdfReader(io.BytesIO(pdf.content)).pages)
+    assert certificate["number"] in text and "k = 2" in text
+    assert f"{result['value']:.2f}" in text
+
+
+def test_device_failure_keeps_samples_and_de_energises(client, auth_headers, demo_system,
+                                                       celery_worker, virtual_lab):
+    run = start_run(client, auth_headers, demo_system, repetitions=20, dwell_s=20)
+
+    def some_samples():
+        return len(all_samples(client, auth_headers, run["id"])) > 30
+
+    wait_for(some_samples, timeout=30, what="the run to record samples")
+    virtual_lab.inject_fault("magnetometer", "silent")
+    try:
+        failed = wait_finished(client, auth_headers, run["id"])
+    finally:
+        virtual_lab.clear_fault("magnetometer")
+    assert failed["state"] == "failed"
+    assert "GSM-19" in failed["error"]
+    assert failed["result"] is None
+    assert len(all_samples(client, auth_headers, run["id"])) > 30  # the data is kept
+    source = virtual_lab.current_sources["X"]
+    assert source.setpoint_a == 0.0 and source.output_on is False
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"coil_system_id": 999_999}, "coil system 999999 does not exist"),
+        ({"current_a": 1.5}, "above the maximum current of axis X (1.2 A)"),
+        ({"axis": "W"}, "has no axis 'W'"),
+        ({"current_a": None}, "current_a"),
+        ({"repetitions": 1}, "repetitions: Input should be greater than or equal to 2"),
+    ],
+)
+def test_bad_run_requests_are_422(client, auth_headers, demo_system, changes, message):
+    body = {"coil_system_id": demo_system["id"], "axis": "X", "current_a": 0.5} | changes
+    body = {k: v for k, v in body.items() if v is not None}
+    response = client.post("/api/v1/runs", json=body, headers=auth_headers)
+    assert response.status_code == 422
+    assert message in response.json()["detail"]
+
+
+def test_runs_are_listed_and_unknown_run_is_404(client, auth_headers):
+    assert client.get("/api/v1/runs", headers=auth_headers).status_code == 200
+    assert client.get("/api/v1/runs/999999", headers=auth_headers).status_code == 404
+    assert client.get("/api/v1/runs/999999/samples", headers=auth_headers).status_code == 404
