@@ -159,13 +159,15 @@ class Process:
 
 
 @pytest.fixture(scope="session")
-def celery_worker(database, redis_broker, virtual_lab) -> Iterator[Process]:
-    """A real Celery worker process on this run's station queue, solve and reports."""
-    from gausslab.cli import all_queues, worker_command
+def celery_worker(database, redis_broker, virtual_lab) -> Iterator[list[Process]]:
+    """Real Celery worker processes: this run's station queue, and solve + reports."""
+    from gausslab.cli import compute_queues, station_queue, worker_command
 
-    worker = Process(worker_command(all_queues(), concurrency=2), ready="ready.")
-    yield worker
-    worker.stop()
+    workers = [Process(worker_command(station_queue(), concurrency=1), ready="ready."),
+               Process(worker_command(compute_queues(), concurrency=2), ready="ready.")]
+    yield workers
+    for worker in workers:
+        worker.stop()
 
 
 def free_port() -> int:

@@ -8,6 +8,7 @@ from fastapi.staticfiles import StaticFiles
 from sqlalchemy import text
 
 from gausslab import __version__
+from gausslab.audit.router import router as audit_router
 from gausslab.auth.router import router as auth_router
 from gausslab.certificates.router import router as certificates_router
 from gausslab.deps import SessionDep
@@ -66,7 +67,7 @@ def create_app() -> FastAPI:
     )
     install_error_handlers(app)
     for router in [_health_router(), auth_router, lab_router, runs_router, certificates_router,
-                   *_calculators()]:
+                   audit_router, *_calculators()]:
         app.include_router(router, prefix=API_PREFIX)
     _serve_frontend(app, settings.frontend_dist)
     return app

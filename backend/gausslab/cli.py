@@ -29,19 +29,35 @@ def worker_command(queues: str, concurrency: int) -> list[str]:
     return [
         sys.executable, "-m", "celery", "-A", "workers.celery_app", "worker",
         "--queues", queues, "--concurrency", str(concurrency), "--loglevel", "INFO",
+        "--hostname", f"{queues.split(',')[0]}@%h",
         "--without-gossip", "--without-mingle", "--without-heartbeat",
     ]
 
 
-def all_queues() -> str:
+def station_queue() -> str:
     from gausslab.settings import get_settings
-    from workers.celery_app import REPORTS_QUEUE, SOLVE_QUEUE, station_queue
+    from workers.celery_app import station_queue
 
-    return ",".join([station_queue(get_settings().station_name), SOLVE_QUEUE, REPORTS_QUEUE])
+    return station_queue(get_settings().station_name)
+
+
+def compute_queues() -> str:
+    from workers.celery_app import REPORTS_QUEUE, SOLVE_QUEUE
+
+    return f"{SOLVE_QUEUE},{REPORTS_QUEUE}"
+
+
+def start_workers() -> list[subprocess.Popen]:
+    """A station worker (one task at a time: it owns the instruments) and a compute worker."""
+    return [
+        subprocess.Popen(worker_command(station_queue(), concurrency=1)),
+        subprocess.Popen(worker_command(compute_queues(), concurrency=2)),
+    ]
 
 
 def _worker(args: argparse.Namespace) -> None:
-    os.execv(sys.executable, worker_command(args.queues or all_queues(), args.concurrency))
+    queues = args.queues or f"{station_queue()},{compute_queues()}"
+    os.execv(sys.executable, worker_command(queues, args.concurrency))
 
 
 def _sim(args: argparse.Namespace) -> None:
@@ -100,15 +116,17 @@ def _demo(args: argparse.Namespace) -> None:
         seed_demo(session)
     with VirtualLab(seed=args.seed, acceleration=args.acceleration) as lab:
         lab.write_descriptor(settings.station_file)
-        worker = subprocess.Popen(worker_command(all_queues(), concurrency=2))
+        workers = start_workers()
         try:
             print(f"\nGausslab demo: http://{args.host}:{args.port}/")
             print(f"log in as {DEMO_EMAIL} / {DEMO_PASSWORD}")
             print(f"virtual lab running {args.acceleration:g}x faster than real time\n")
             uvicorn.run("gausslab.app:app", host=args.host, port=args.port)
         finally:
-            worker.terminate()
-            worker.wait(timeout=30)
+            for worker in workers:
+                worker.terminate()
+            for worker in workers:
+                worker.wait(timeout=30)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -125,7 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     worker = commands.add_parser("worker", help="run a Celery worker")
     worker.add_argument("--queues", help="comma-separated; default: this station, solve, reports")
-    worker.add_argument("--concurrency", type=int, default=2)
+    worker.add_argument("--concurrency", type=int, default=1,
+                        help="a station queue must have 1: one sequence at a time")
     worker.set_defaults(func=_worker)
 
     sim = commands.add_parser("sim", help="run the virtual lab (emulated instruments)")

@@ -38,6 +38,7 @@ def seed_demo(session: Session) -> None:
                                  resistance_ohm=13.0, max_current_a=1.2),
                 ],
             ),
+            actor=None,
         )
         due = date.today() + timedelta(days=365)
         for kind, make, model, serial in [
@@ -50,4 +51,5 @@ def seed_demo(session: Session) -> None:
                 session,
                 InstrumentBase(kind=kind, make=make, model=model, serial=serial,
                                calibration_due=due),
+                actor=None,
             )

@@ -8,6 +8,7 @@ from argon2.exceptions import InvalidHashError, VerifyMismatchError
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from gausslab.audit import service as audit
 from gausslab.auth.models import Role, User
 from gausslab.settings import get_settings
 
@@ -31,6 +32,8 @@ def create_user(session: Session, *, email: str, password: str, role: Role) -> U
     user = User(email=email.lower(), password_hash=hash_password(password), role=Role(role))
     session.add(user)
     session.flush()
+    audit.record(session, actor=None, action="create", entity=user,
+                 changes={"email": user.email, "role": user.role})
     return user
 
 

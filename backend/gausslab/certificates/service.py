@@ -6,6 +6,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from gausslab import __version__
+from gausslab.audit import service as audit
 from gausslab.auth.models import User
 from gausslab.certificates.models import Certificate
 from gausslab.certificates.pdf import CertificateContent, render_certificate
@@ -80,6 +81,9 @@ def issue_for_run(session: Session, run_id: int, *, issued_by: User) -> Certific
     certificate.pdf = render_certificate(_content(run, certificate.number, issued_by, issued_at))
     certificate.sha256 = hashlib.sha256(certificate.pdf).hexdigest()
     session.flush()
+    audit.record(session, actor=issued_by, action="issue", entity=certificate,
+                 changes={"number": certificate.number, "result_id": run.result.id,
+                          "sha256": certificate.sha256})
     return certificate
 
 

@@ -14,8 +14,10 @@ def list_coil_systems(session: SessionDep, _: CurrentUser, paging: Paging) -> Pa
 
 
 @router.post("/coil-systems", status_code=status.HTTP_201_CREATED)
-def create_coil_system(session: SessionDep, _: Operator, data: CoilSystemCreate) -> CoilSystemRead:
-    return CoilSystemRead.model_validate(service.create_coil_system(session, data))
+def create_coil_system(
+    session: SessionDep, user: Operator, data: CoilSystemCreate
+) -> CoilSystemRead:
+    return CoilSystemRead.model_validate(service.create_coil_system(session, data, actor=user))
 
 
 @router.get("/coil-systems/{coil_system_id}")
@@ -29,5 +31,5 @@ def list_instruments(session: SessionDep, _: CurrentUser, paging: Paging) -> Pag
 
 
 @router.post("/instruments", status_code=status.HTTP_201_CREATED)
-def create_instrument(session: SessionDep, _: Operator, data: InstrumentBase) -> InstrumentRead:
-    return InstrumentRead.model_validate(service.create_instrument(session, data))
+def create_instrument(session: SessionDep, user: Operator, data: InstrumentBase) -> InstrumentRead:
+    return InstrumentRead.model_validate(service.create_instrument(session, data, actor=user))

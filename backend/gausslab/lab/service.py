@@ -1,6 +1,8 @@
 from sqlalchemy import select
 from sqlalchemy.orm import Session, selectinload
 
+from gausslab.audit import service as audit
+from gausslab.auth.models import User
 from gausslab.errors import Conflict, NotFound
 from gausslab.lab.models import CoilAxis, CoilSystem, Instrument
 from gausslab.lab.schemas import CoilSystemCreate, InstrumentBase
@@ -17,7 +19,7 @@ def get_coil_system(session: Session, coil_system_id: int) -> CoilSystem:
     return coil_system
 
 
-def create_coil_system(session: Session, data: CoilSystemCreate) -> CoilSystem:
+def create_coil_system(session: Session, data: CoilSystemCreate, *, actor: User | None) -> CoilSystem:
     if session.scalar(select(CoilSystem).where(CoilSystem.name == data.name)) is not None:
         raise Conflict(f"a coil system named {data.name!r} already exists")
     coil_system = CoilSystem(
@@ -28,6 +30,8 @@ def create_coil_system(session: Session, data: CoilSystemCreate) -> CoilSystem:
     )
     session.add(coil_system)
     session.flush()
+    audit.record(session, actor=actor, action="create", entity=coil_system,
+                 changes=data.model_dump(mode="json"))
     return coil_system
 
 
@@ -35,8 +39,10 @@ def instruments_query():
     return select(Instrument).order_by(Instrument.kind, Instrument.make, Instrument.serial)
 
 
-def create_instrument(session: Session, data: InstrumentBase) -> Instrument:
+def create_instrument(session: Session, data: InstrumentBase, *, actor: User | None) -> Instrument:
     instrument = Instrument(**data.model_dump())
     session.add(instrument)
     session.flush()
+    audit.record(session, actor=actor, action="create", entity=instrument,
+                 changes=data.model_dump(mode="json"))
     return instrument

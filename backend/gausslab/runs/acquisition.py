@@ -18,6 +18,7 @@ from gausslab.db import utcnow
 from gausslab.hardware.clock import sleep_until
 from gausslab.hardware.station import Station
 from gausslab.runs.models import Run, RunState, RunStep, Sample
+from gausslab.runs.service import transition
 
 log = logging.getLogger(__name__)
 
@@ -76,7 +77,8 @@ def acquire(
         run = session.get(Run, run_id)
         if run is None or run.state != RunState.queued:
             return run.state if run else RunState.failed  # done already, or never was
-        run.state, run.started_at = RunState.running, utcnow()
+        transition(session, run, RunState.running)
+        run.started_at = utcnow()
         session.commit()
         plan = plan_coil_constant(
             current_a=run.parameters["current_a"], repetitions=run.parameters["repetitions"]
@@ -100,10 +102,11 @@ def acquire(
         except Exception as exc:
             log.exception("run %s failed during acquisition", run_id)
             session.rollback()
-            run.state, run.error = RunState.failed, f"acquisition failed: {exc}"
+            transition(session, run, RunState.failed, error=f"acquisition failed: {exc}")
             run.finished_at = clock.now() if clock else utcnow()
             session.commit()
             return run.state
-        run.state, run.finished_at = RunState.acquired, clock.now()
+        transition(session, run, RunState.acquired)
+        run.finished_at = clock.now()
         session.commit()
         return run.state

@@ -89,6 +89,8 @@ class Sample(Base):
     value: Mapped[float]
     step: Mapped[int | None]
 
+    run: Mapped[Run] = relationship()
+
 
 class Result(Base):
     __tablename__ = "results"

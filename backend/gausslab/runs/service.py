@@ -3,6 +3,7 @@
 from sqlalchemy import select
 from sqlalchemy.orm import Session, selectinload
 
+from gausslab.audit import service as audit
 from gausslab.auth.models import User
 from gausslab.errors import Invalid, NotFound
 from gausslab.lab.models import CoilSystem
@@ -58,7 +59,20 @@ def create_coil_constant_run(
     )
     session.add(run)
     session.flush()
+    audit.record(session, actor=operator, action="create", entity=run,
+                 changes={"procedure": run.procedure, "coil_system_id": coil_system.id,
+                          "axis": axis.name, **run.parameters})
     return run
+
+
+def transition(session: Session, run: Run, state: RunState, *, error: str | None = None,
+               actor: User | None = None) -> None:
+    """Move a run to ``state`` (audited); ``error`` says why a run failed."""
+    audit.record(session, actor=actor, action="state", entity=run,
+                 changes={"from": run.state, "to": state, **({"error": error} if error else {})})
+    run.state = state
+    if error is not None:
+        run.error = error
 
 
 def runs_query():

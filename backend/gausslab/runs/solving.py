@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session, sessionmaker
 from gausslab import __version__
 from gausslab.db import utcnow
 from gausslab.runs.models import Result, Run, RunState, Sample
+from gausslab.runs.service import transition
 from gausslab.science.coil_constant import solve_coil_constant_sequence
 from gausslab.science.timerecords import segment_by_schedule, step_statistics
 
@@ -82,15 +83,15 @@ def solve(sessions: sessionmaker[Session], run_id: int) -> RunState:
         run = session.get(Run, run_id)
         if run is None or run.state != RunState.acquired:
             return run.state if run else RunState.failed  # solved already, or not ready
-        run.state = RunState.solving
+        transition(session, run, RunState.solving)
         session.commit()
         try:
             session.add(solve_coil_constant(session, run))
-            run.state = RunState.solved
+            transition(session, run, RunState.solved)
         except Exception as exc:  # the record stays; the error says why
             log.exception("run %s failed to solve", run_id)
             session.rollback()
-            run.state, run.error = RunState.failed, f"solve failed: {exc}"
+            transition(session, run, RunState.failed, error=f"solve failed: {exc}")
         run.finished_at = run.finished_at or utcnow()
         session.commit()
         return run.state

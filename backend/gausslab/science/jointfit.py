@@ -310,7 +310,7 @@ def _algebraic_start(current: np.ndarray, field: np.ndarray) -> np.ndarray:
         [ix**2, iy**2, iz**2, 2 * ix * iy, 2 * ix * iz, 2 * iy * iz, 2 * ix, 2 * iy, 2 * iz,
          np.ones_like(ix)]
     )
-    if np.linalg.matrix_rank(design) < 10:
+    if np.linalg.matrix_rank(design / np.linalg.norm(design, axis=0)) < 10:
         raise ValueError(
             "the currents do not excite all pairs of axes together; the algebraic start "
             "needs steps with two coils on at once — pass a start from the stepwise results"
@@ -331,7 +331,7 @@ def _ambient_start(s, angles, current, field):
     a = (_axes_rad(angles) * s[:, None]).T
     lhs = field**2 - np.sum((current @ a.T) ** 2, axis=1)
     design = np.column_stack([2 * current, np.ones(len(field))])
-    if np.linalg.matrix_rank(design) < 4:
+    if np.linalg.matrix_rank(design / np.linalg.norm(design, axis=0)) < 4:
         raise ValueError("the currents do not excite all three axes; ambient is not determined")
     c = np.linalg.lstsq(design, lhs, rcond=None)[0][:3]
     return np.linalg.solve(a.T, c)

@@ -32,8 +32,8 @@ AXES = ("X", "Y", "Z")
 #: true coil constants in nT/A (thesis Table 14, PTB Braunbek, OVH column)
 TRUE_CONSTANTS_NT_PER_A: dict[str, float] = {"X": 46498.16, "Y": 48143.03, "Z": 49848.24}
 
-#: ambient field in the coil frame in nT: 18.8 µT along X, 45.4 µT vertical (Table 9/13)
-AMBIENT_NT = (18790.0, -130.0, 45410.0)
+#: ambient field in the coil frame in nT, fitted to the PTB fields of thesis Table 13
+AMBIENT_NT = (18810.0, -15.0, 45390.0)
 
 #: GSM-19 range and gradient tolerance
 RANGE_NT = (20_000.0, 120_000.0)
