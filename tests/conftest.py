@@ -129,11 +129,12 @@ def virtual_lab():
 class Process:
     """A child process whose output is kept for the failure message."""
 
-    def __init__(self, command: list[str], ready: str, timeout: float = 60.0):
+    def __init__(self, command: list[str], ready: str, timeout: float = 60.0,
+                 env: dict[str, str] | None = None):
         self.output: list[str] = []
         self.popen = subprocess.Popen(
             command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            env=os.environ.copy(),
+            env=os.environ.copy() if env is None else env,
         )
         seen = threading.Event()
 

@@ -2,7 +2,7 @@
 
 from celery import Celery
 
-from gausslab.settings import REPO_ROOT, get_settings
+from gausslab.settings import get_settings
 
 SOLVE_QUEUE = "solve"
 REPORTS_QUEUE = "reports"
@@ -16,7 +16,7 @@ def station_queue(station: str) -> str:
 def _transport_options(broker_url: str) -> dict:
     if broker_url.startswith("filesystem://"):
         # The embedded demo's broker: a folder, no server.
-        folder = REPO_ROOT / "var" / "broker"
+        folder = get_settings().data_dir / "broker"
         (folder / "processed").mkdir(parents=True, exist_ok=True)
         return {
             "data_folder_in": str(folder),

@@ -6,10 +6,9 @@ import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
-from gausslab.settings import REPO_ROOT
-
-DEMO_DIR = REPO_ROOT / "var"
+from gausslab.settings import DEFAULT_DATA_DIR
 
 
 def _migrate(_: argparse.Namespace) -> None:
@@ -63,7 +62,10 @@ def _worker(args: argparse.Namespace) -> None:
 def _sim(args: argparse.Namespace) -> None:
     from gausslab.sim.lab import run_sim
 
-    run_sim(args.descriptor, acceleration=args.acceleration, seed=args.seed)
+    from gausslab.settings import get_settings
+
+    descriptor = args.descriptor or get_settings().station_file
+    run_sim(descriptor, acceleration=args.acceleration, seed=args.seed)
 
 
 def _user_create(args: argparse.Namespace) -> None:
@@ -96,11 +98,11 @@ def _openapi(_: argparse.Namespace) -> None:
 
 def _demo(args: argparse.Namespace) -> None:
     """Everything on one machine: SQLite, a folder broker, a worker, the virtual lab."""
-    DEMO_DIR.mkdir(exist_ok=True)
+    data_dir = Path(os.environ.setdefault("GAUSSLAB_DATA_DIR", str(DEFAULT_DATA_DIR))).resolve()
+    data_dir.mkdir(parents=True, exist_ok=True)
     os.environ.setdefault("GAUSSLAB_MODE", "demo")
-    os.environ.setdefault("GAUSSLAB_DATABASE_URL", f"sqlite:///{DEMO_DIR / 'demo.sqlite'}")
+    os.environ.setdefault("GAUSSLAB_DATABASE_URL", f"sqlite:///{data_dir / 'demo.sqlite'}")
     os.environ.setdefault("GAUSSLAB_BROKER_URL", "filesystem://")
-    os.environ.setdefault("GAUSSLAB_STATION_FILE", str(DEMO_DIR / "station.json"))
 
     import uvicorn
 
@@ -120,7 +122,7 @@ def _demo(args: argparse.Namespace) -> None:
         try:
             print(f"\nGausslab demo: http://{args.host}:{args.port}/")
             print(f"log in as {DEMO_EMAIL} / {DEMO_PASSWORD}")
-            print(f"virtual lab running {args.acceleration:g}x faster than real time\n")
+            print(f"virtual lab running {args.acceleration:g}x faster than real time\n", flush=True)
             uvicorn.run("gausslab.app:app", host=args.host, port=args.port)
         finally:
             for worker in workers:
@@ -148,7 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     worker.set_defaults(func=_worker)
 
     sim = commands.add_parser("sim", help="run the virtual lab (emulated instruments)")
-    sim.add_argument("--descriptor", default=str(DEMO_DIR / "station.json"))
+    sim.add_argument("--descriptor", help="where to write the station descriptor "
+                     "(default: the station file of the settings)")
     sim.add_argument("--acceleration", type=float, default=200.0)
     sim.add_argument("--seed", type=int, default=1)
     sim.set_defaults(func=_sim)

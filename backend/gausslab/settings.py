@@ -9,6 +9,7 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 # Demo/test only: anything else must set GAUSSLAB_SECRET_KEY.
 INSECURE_DEFAULT_SECRET = "insecure-demo-secret-change-me"
 REPO_ROOT = Path(__file__).resolve().parents[2]
+DEFAULT_DATA_DIR = REPO_ROOT / "var"
 
 
 class Settings(BaseSettings):
@@ -19,14 +20,19 @@ class Settings(BaseSettings):
     broker_url: str = "redis://127.0.0.1:6379/0"
     secret_key: str = INSECURE_DEFAULT_SECRET
     access_token_minutes: int = 12 * 60
-    # JSON descriptor of the lab station (instruments, ports) the station worker drives.
-    station_file: Path = REPO_ROOT / "var" / "station.json"
+    # Files of the embedded demo (SQLite database, broker folder, station descriptor).
+    data_dir: Path = DEFAULT_DATA_DIR
+    # JSON descriptor of the lab station (instruments, ports) the station worker drives;
+    # default: station.json in data_dir.
+    station_file: Path | None = None
     station_name: str = "sim"
     frontend_dist: Path = REPO_ROOT / "frontend" / "dist"
     lab_name: str = "Gausslab Magnetic Calibration Laboratory"
 
     @model_validator(mode="after")
-    def _refuse_default_secret(self) -> "Settings":
+    def _defaults_and_secret(self) -> "Settings":
+        if self.station_file is None:
+            self.station_file = self.data_dir / "station.json"
         if self.mode == "production" and self.secret_key == INSECURE_DEFAULT_SECRET:
             raise ValueError(
                 "GAUSSLAB_SECRET_KEY must be set outside demo/test mode "

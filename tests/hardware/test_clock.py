@@ -9,7 +9,6 @@ import time
 from datetime import UTC, datetime, timedelta
 
 import pytest
-
 from gausslab.hardware.clock import AcceleratedClock, RealClock, sleep_until
 
 EPOCH_SIM = datetime(2026, 3, 1, 1, 0, tzinfo=UTC)
@@ -42,7 +41,10 @@ def test_a_clock_in_another_process_agrees():
     )
     out = subprocess.run(
         [sys.executable, "-c", script, json.dumps(clock.to_dict())],
-        capture_output=True, text=True, check=True, timeout=30,
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=30,
     ).stdout
     before, now, after = json.loads(out)
     assert clock.at_wall(before) <= datetime.fromisoformat(now) <= clock.at_wall(after)

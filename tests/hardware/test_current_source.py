@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 
 import pytest
-
 from gausslab.hardware.current_source import ScpiCurrentSource
 from gausslab.hardware.errors import InstrumentRejected, InstrumentTimeout, MalformedResponse
 from gausslab.hardware.transport import RecordingTransport, SerialTransport
@@ -63,7 +62,9 @@ def test_read_setpoint_output_and_measured_current(peer, source):
 
 
 def test_output_on_and_off(peer, source):
-    peer.script((b"OUTP ON\n", None), (b"SYST:ERR?\n", OK), (b"OUTP OFF\n", None), (b"SYST:ERR?\n", OK))
+    peer.script(
+        (b"OUTP ON\n", None), (b"SYST:ERR?\n", OK), (b"OUTP OFF\n", None), (b"SYST:ERR?\n", OK)
+    )
     source.output_enabled = True
     source.output_enabled = False
     assert peer.received == b"OUTP ON\nSYST:ERR?\nOUTP OFF\nSYST:ERR?\n"
@@ -71,7 +72,9 @@ def test_output_on_and_off(peer, source):
 
 def test_instrument_error_is_raised_with_code_and_command(peer, source):
     peer.script((b"SOUR:CURR 1.900000\n", None), (b"SYST:ERR?\n", b'-222,"Data out of range"\n'))
-    with pytest.raises(InstrumentRejected, match=r"-222.*Data out of range.*SOUR:CURR 1\.900000") as info:
+    with pytest.raises(
+        InstrumentRejected, match=r"-222.*Data out of range.*SOUR:CURR 1\.900000"
+    ) as info:
         source.current_setpoint_a = 1.9
     assert (info.value.code, info.value.description) == (-222, "Data out of range")
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 
 import pytest
-
 from gausslab.hardware.clock import AcceleratedClock, RealClock
 from gausslab.hardware.errors import InstrumentError
 from gausslab.hardware.station import Station
@@ -20,9 +19,19 @@ def descriptor(peers, **overrides):
     data = {
         "name": "bench",
         "clock": {"epoch_wall": 1.0e9, "epoch_sim": "2026-03-01T01:00:00Z", "acceleration": 200},
-        "magnetometer": {"driver": "gsm19", "port": peers["mag"].port, "baudrate": 9600, "cycle_s": 0.3},
+        "magnetometer": {
+            "driver": "gsm19",
+            "port": peers["mag"].port,
+            "baudrate": 9600,
+            "cycle_s": 0.3,
+        },
         "current_sources": {
-            axis: {"driver": "scpi", "port": peers[axis].port, "max_current_a": 1.5, "timeout_s": 0.2}
+            axis: {
+                "driver": "scpi",
+                "port": peers[axis].port,
+                "max_current_a": 1.5,
+                "timeout_s": 0.2,
+            }
             for axis in ("X", "Y", "Z")
         },
     }
@@ -44,8 +53,10 @@ def test_opens_every_driver_from_a_json_file(peers, tmp_path):
         assert station.current_sources["Z"].name == "current source Z"
         for axis in ("X", "Y", "Z"):
             peers[axis].script(
-                (b"SOUR:CURR 0.000000\n", None), (b"SYST:ERR?\n", b'0,"No error"\n'),
-                (b"OUTP OFF\n", None), (b"SYST:ERR?\n", b'0,"No error"\n'),
+                (b"SOUR:CURR 0.000000\n", None),
+                (b"SYST:ERR?\n", b'0,"No error"\n'),
+                (b"OUTP OFF\n", None),
+                (b"SYST:ERR?\n", b'0,"No error"\n'),
             )
     # Leaving the block put every source in its safe state.
     for axis in ("X", "Y", "Z"):
@@ -68,8 +79,10 @@ def test_safe_state_reports_a_dead_source_without_raising(peers):
     try:
         for axis in ("X", "Y"):  # Z stays silent
             peers[axis].script(
-                (b"SOUR:CURR 0.000000\n", None), (b"SYST:ERR?\n", b'0,"No error"\n'),
-                (b"OUTP OFF\n", None), (b"SYST:ERR?\n", b'0,"No error"\n'),
+                (b"SOUR:CURR 0.000000\n", None),
+                (b"SYST:ERR?\n", b'0,"No error"\n'),
+                (b"OUTP OFF\n", None),
+                (b"SYST:ERR?\n", b'0,"No error"\n'),
             )
         assert station.safe_state() is False
         assert peers["Z"].received.startswith(b"SOUR:CURR 0.000000\n")
@@ -81,8 +94,14 @@ def test_safe_state_reports_a_dead_source_without_raising(peers):
     ("change", "message"),
     [
         (lambda d: d["magnetometer"].update(driver="gsm90"), "driver 'gsm90' unknown"),
-        (lambda d: d["current_sources"]["X"].pop("max_current_a"), "current source X lacks 'max_current_a'"),
-        (lambda d: d["current_sources"].update(W=d["current_sources"]["X"]), "unknown coil axis 'W'"),
+        (
+            lambda d: d["current_sources"]["X"].pop("max_current_a"),
+            "current source X lacks 'max_current_a'",
+        ),
+        (
+            lambda d: d["current_sources"].update(W=d["current_sources"]["X"]),
+            "unknown coil axis 'W'",
+        ),
         (lambda d: d.pop("magnetometer"), "station lacks 'magnetometer'"),
         (lambda d: d["current_sources"]["Y"].pop("port"), "current source Y lacks 'port'"),
     ],

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import re
 import subprocess
@@ -11,7 +12,6 @@ from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import pytest
-
 from gausslab.hardware.errors import (
     InstrumentError,
     InstrumentRejected,
@@ -40,7 +40,7 @@ def test_magnetometer_line_bytes_and_grid(quiet_lab):
     for line in lines:
         assert re.fullmatch(rb"\d{6}\.\d \d{5}\.\d{2} 99\r\n", line), line
     times = [datetime.strptime(line[:8].decode(), "%H%M%S.%f") for line in lines]
-    assert [(b - a).total_seconds() for a, b in zip(times, times[1:])] == [3.0, 3.0]
+    assert [(b - a).total_seconds() for a, b in itertools.pairwise(times)] == [3.0, 3.0]
 
 
 def test_current_source_answers_exact_bytes(quiet_lab):
@@ -133,7 +133,10 @@ def test_safe_state_after_a_source_stops_responding(quiet_lab, station):
     assert station.safe_state() is False  # never raises
     assert time.monotonic() - started < 2.0
     for axis in ("Y", "Z"):
-        assert (quiet_lab.current_sources[axis].setpoint_a, quiet_lab.current_sources[axis].output_on) == (0.0, False)
+        assert (
+            quiet_lab.current_sources[axis].setpoint_a,
+            quiet_lab.current_sources[axis].output_on,
+        ) == (0.0, False)
         assert quiet_lab.world.current_a(axis) == 0.0
     assert quiet_lab.current_sources["X"].output_on  # the dead source did not hear it
     quiet_lab.clear_fault("current_source X")
@@ -142,11 +145,13 @@ def test_safe_state_after_a_source_stops_responding(quiet_lab, station):
 
 
 def test_leaving_the_station_after_an_exception_de_energises_every_coil(quiet_lab):
-    with pytest.raises(RuntimeError, match="acquisition failed"):
-        with quiet_lab.open_station() as station:
-            energise(station, {"X": 0.95, "Y": 0.95, "Z": -0.2})
-            assert quiet_lab.world.current_a("Z") != 0.0
-            raise RuntimeError("acquisition failed")
+    with (
+        pytest.raises(RuntimeError, match="acquisition failed"),
+        quiet_lab.open_station() as station,
+    ):
+        energise(station, {"X": 0.95, "Y": 0.95, "Z": -0.2})
+        assert quiet_lab.world.current_a("Z") != 0.0
+        raise RuntimeError("acquisition failed")
     for axis, emulator in quiet_lab.current_sources.items():
         assert (emulator.setpoint_a, emulator.output_on) == (0.0, False), axis
         assert quiet_lab.world.current_a(axis) == 0.0
@@ -163,7 +168,9 @@ def test_silent_magnetometer_times_out_then_recovers(quiet_lab, station):
     quiet_lab.inject_fault("magnetometer", "silent")
     time.sleep(0.03)
     station.magnetometer.flush()
-    with pytest.raises(InstrumentTimeout, match=r"GSM-19 sent no reading within 0\.1 s \(received b''\)"):
+    with pytest.raises(
+        InstrumentTimeout, match=r"GSM-19 sent no reading within 0\.1 s \(received b''\)"
+    ):
         station.magnetometer.read_reading(timeout=0.1)
     quiet_lab.clear_fault("magnetometer")
     assert station.magnetometer.read_reading().quality == 99
@@ -209,28 +216,36 @@ def test_a_second_station_cannot_open_the_same_instruments(quiet_lab, station):
 
 def test_readings_dated_across_midnight():
     epoch = datetime(2026, 3, 1, 23, 59, 50, tzinfo=UTC)
-    with VirtualLab(seed=1, acceleration=200, epoch_sim=epoch) as lab, lab.open_station() as station:
+    with (
+        VirtualLab(seed=1, acceleration=200, epoch_sim=epoch) as lab,
+        lab.open_station() as station,
+    ):
         readings = [station.magnetometer.read_reading() for _ in range(8)]
     times = [r.time for r in readings]
-    assert all(b - a == timedelta(seconds=3) for a, b in zip(times, times[1:]))
+    assert all(b - a == timedelta(seconds=3) for a, b in itertools.pairwise(times))
     assert times[0].date() == epoch.date()
     assert times[-1].date() == epoch.date() + timedelta(days=1)
 
 
 def test_fast_cycle_is_kept_up_with():
     # 0.3 s cycle at 200x: a line every 1.5 ms of wall time.
-    with VirtualLab(seed=2, acceleration=200, magnetometer_cycle_s=0.3) as lab, lab.open_station() as station:
+    with (
+        VirtualLab(seed=2, acceleration=200, magnetometer_cycle_s=0.3) as lab,
+        lab.open_station() as station,
+    ):
         station.magnetometer.flush()
         readings = [station.magnetometer.read_reading() for _ in range(300)]
         lags = [(station.clock.now() - r.time).total_seconds() for r in readings[-10:]]
         dropped = lab.magnetometer.dropped
-    steps = {round((b.time - a.time).total_seconds(), 6) for a, b in zip(readings, readings[1:])}
+    steps = {round((b.time - a.time).total_seconds(), 6) for a, b in itertools.pairwise(readings)}
     assert steps == {0.3}
     assert dropped == 0
     assert max(lags) < 3.0  # sim seconds: no backlog built up
 
 
-def test_a_worker_in_another_process_opens_the_station_from_the_descriptor_file(quiet_lab, tmp_path):
+def test_a_worker_in_another_process_opens_the_station_from_the_descriptor_file(
+    quiet_lab, tmp_path
+):
     path = quiet_lab.write_descriptor(tmp_path / "station.json")
     worker = (
         "import json, sys\n"
@@ -247,7 +262,9 @@ def test_a_worker_in_another_process_opens_the_station_from_the_descriptor_file(
     )
     child = subprocess.Popen(
         [sys.executable, "-c", worker, str(path)],
-        stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
     )
     try:
         time_iso, field_nt, current_a = json.loads(child.stdout.readline())

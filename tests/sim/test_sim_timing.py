@@ -7,13 +7,13 @@ shortly after it was taken.
 
 from __future__ import annotations
 
+import itertools
 import statistics
 import time
 from dataclasses import dataclass
 from datetime import timedelta
 
 import pytest
-
 from gausslab.hardware.gsm19 import Reading
 from gausslab.hardware.station import Station
 from gausslab.sim.lab import VirtualLab
@@ -55,7 +55,9 @@ def run_sequence(station: Station, currents: list[float], axis: str = "X") -> li
 
 def check(samples: list[Sample], repetitions: int, lab: VirtualLab) -> None:
     times = [s.reading.time for s in samples]
-    assert all(b - a == timedelta(seconds=CYCLE_S) for a, b in zip(times, times[1:])), "gap or backlog"
+    assert all(b - a == timedelta(seconds=CYCLE_S) for a, b in itertools.pairwise(times)), (
+        "gap or backlog"
+    )
     expected_count = repetitions * 3 * STEP_S / CYCLE_S
     assert abs(len(samples) - expected_count) <= 2
     lags = [s.lag_s for s in samples]
@@ -66,7 +68,7 @@ def check(samples: list[Sample], repetitions: int, lab: VirtualLab) -> None:
     # After a one-reading dead band every step shows its commanded field.
     # (The first reading of a step may have been taken before the switch.)
     by_current = {0.0: 49_133.0, 0.95: 77_634.7, -0.95: 51_995.6}
-    for previous, s in zip(samples, samples[1:]):
+    for previous, s in itertools.pairwise(samples):
         if s.step == previous.step:
             assert s.reading.field_nt == pytest.approx(by_current[s.current_a], abs=30), s
 

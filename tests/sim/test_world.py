@@ -7,23 +7,33 @@ from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
-
 from gausslab.sim.world import TRUE_CONSTANTS_NT_PER_A, World
+from numpy.testing import assert_allclose
 
 T0 = datetime(2026, 3, 1, 1, 0, tzinfo=UTC)
 
 
 def quiet_world(**kwargs) -> World:
     """No drift, no diurnal variation, no current noise: only magnetometer noise."""
-    options = dict(seed=3, drift_nt_per_sqrt_s=0.0, diurnal_amplitude_nt=0.0, current_noise_a=0.0)
+    options = {
+        "seed": 3,
+        "drift_nt_per_sqrt_s": 0.0,
+        "diurnal_amplitude_nt": 0.0,
+        "current_noise_a": 0.0,
+    }
     return World(**(options | kwargs))
 
 
 @pytest.mark.parametrize(
     ("axis", "current_a", "table13_nt"),
-    [("X", 0.95, 77650), ("X", -0.95, 52020), ("Y", 0.95, 67020), ("Y", -0.95, 67020),
-     ("Z", 1.0, 96960), ("Z", -0.2, 40170)],
+    [
+        ("X", 0.95, 77650),
+        ("X", -0.95, 52020),
+        ("Y", 0.95, 67020),
+        ("Y", -0.95, 67020),
+        ("Z", 1.0, 96960),
+        ("Z", -0.2, 40170),
+    ],
 )
 def test_fields_reproduce_thesis_table_13(axis, current_a, table13_nt):
     # Table 13 is rounded to 10 nT and reproduces Table 14 only to ~0.5 % (SCIENCE §1).
@@ -49,7 +59,9 @@ def test_readings_are_quantised_with_the_configured_noise():
     world = quiet_world(noise_nt=0.05)
     world.set_current("X", 0.95)
     expected = world.total_field_nt(T0)
-    fields = np.array([world.measure_total_field(T0 + timedelta(seconds=3 * k))[0] for k in range(2000)])
+    fields = np.array(
+        [world.measure_total_field(T0 + timedelta(seconds=3 * k))[0] for k in range(2000)]
+    )
     assert_allclose(fields * 100, np.round(fields * 100), atol=1e-6)
     assert fields.mean() == pytest.approx(expected, abs=0.005)
     assert fields.std() == pytest.approx(math.sqrt(0.05**2 + 0.01**2 / 12), rel=0.1)
@@ -97,7 +109,7 @@ def test_random_walk_drift_grows_like_the_square_root_of_time():
 
 def test_diurnal_variation_peaks_near_eleven_utc():
     world = World(seed=0, diurnal_amplitude_nt=10.0)
-    deviation = lambda t: np.linalg.norm(world.ambient_nt(t) - world.ambient_mean_nt)  # noqa: E731
+    deviation = lambda t: np.linalg.norm(world.ambient_nt(t) - world.ambient_mean_nt)
     assert deviation(datetime(2026, 3, 1, 11, tzinfo=UTC)) == pytest.approx(10.0)
     assert deviation(datetime(2026, 3, 1, 17, tzinfo=UTC)) == pytest.approx(0.0, abs=1e-9)
 

@@ -93,9 +93,7 @@ class ScpiCurrentSource(ScpiInstrument):
         set_process=lambda on: "ON" if on else "OFF",
     )
 
-    current_a = measurement(
-        "MEAS:CURR?", "Measure the output current in A.", get_process=float
-    )
+    current_a = measurement("MEAS:CURR?", "Measure the output current in A.", get_process=float)
 
     def safe_state(self) -> bool:
         """Set 0 A, then switch the output off; never raises.
@@ -110,8 +108,8 @@ class ScpiCurrentSource(ScpiInstrument):
         for attribute, value in (("current_setpoint_a", 0.0), ("output_enabled", False)):
             try:
                 setattr(self, attribute, value)
-            except Exception:  # noqa: BLE001 - must not raise from a finally block
-                log.exception("%s: safe state: setting %s failed", self.name, attribute)
+            except Exception as exc:  # noqa: BLE001 - must not raise from a finally block
+                log.error("%s: safe state: setting %s failed: %s", self.name, attribute, exc)
                 ok = False
         return ok
 

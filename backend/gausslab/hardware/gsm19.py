@@ -66,9 +66,7 @@ def parse_line(line: bytes, reference: datetime) -> Reading:
     if hh > 23 or mm > 59 or ss > 59:
         raise MalformedResponse(f"GSM-19: impossible time of day in {line!r}", line)
     reference = reference.astimezone(UTC)
-    same_day = datetime.combine(
-        reference.date(), time(hh, mm, ss, tenth * 100_000), tzinfo=UTC
-    )
+    same_day = datetime.combine(reference.date(), time(hh, mm, ss, tenth * 100_000), tzinfo=UTC)
     # The day (previous, same, next) that puts the reading nearest the reference.
     stamp = min(
         (same_day + timedelta(days=d) for d in (-1, 0, 1)),

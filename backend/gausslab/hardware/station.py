@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, Self
 
 from gausslab.hardware.clock import AcceleratedClock, Clock, RealClock
 from gausslab.hardware.current_source import ScpiCurrentSource
@@ -55,7 +55,9 @@ def _require(section: Mapping[str, Any], key: str, where: str) -> Any:
 def _check_driver(section: Mapping[str, Any], expected: str, where: str) -> None:
     driver = _require(section, "driver", where)
     if driver != expected:
-        raise ValueError(f"station descriptor: {where} driver {driver!r} unknown (use {expected!r})")
+        raise ValueError(
+            f"station descriptor: {where} driver {driver!r} unknown (use {expected!r})"
+        )
 
 
 @dataclass
@@ -91,7 +93,9 @@ class Station:
 
         opened: list[SerialTransport] = []
         try:
-            transport = SerialTransport(_require(mag, "port", "magnetometer"), mag.get("baudrate", 9600))
+            transport = SerialTransport(
+                _require(mag, "port", "magnetometer"), mag.get("baudrate", 9600)
+            )
             opened.append(transport)
             magnetometer = GSM19(transport, clock, cycle_s=float(mag.get("cycle_s", 3.0)))
             drivers: dict[str, ScpiCurrentSource] = {}
@@ -124,7 +128,7 @@ class Station:
         for source in self.current_sources.values():
             source.close()
 
-    def __enter__(self) -> Station:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(

@@ -8,12 +8,15 @@ debugging.
 
 from __future__ import annotations
 
+import logging
 import time
 from typing import Literal, Protocol
 
 import serial
 
 from gausslab.hardware.errors import InstrumentError, InstrumentTimeout
+
+log = logging.getLogger(__name__)
 
 
 class Transport(Protocol):
@@ -101,8 +104,8 @@ class SerialTransport:
     def close(self) -> None:
         try:
             self._serial.close()
-        except Exception:  # noqa: BLE001 - closing must not mask the original fault
-            pass
+        except Exception as exc:  # noqa: BLE001 - closing must not mask the original fault
+            log.debug("closing %s failed: %s", self.port, exc)
 
 
 class RecordingTransport:

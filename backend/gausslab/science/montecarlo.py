@@ -263,14 +263,17 @@ def run(*, model: MeasurementModel, trials: int = 1_000_000, seed: int | None = 
 
 
 def run_adaptive(*, model: MeasurementModel, seed: int | None = None, p: float = 0.95,
-                 n_dig: int = 2, batch_size: int = 10_000, max_trials: int = 10_000_000
-                 ) -> MonteCarloResult:
+                 n_dig: int = 2, batch_size: int = 10_000, min_batches: int = 10,
+                 max_trials: int = 10_000_000) -> MonteCarloResult:
     """Adaptive Monte Carlo (JCGM 101 §7.9).
 
     Batches of ``batch_size`` trials are added until twice the standard deviation of
     the mean of the batch values of y, u(y), y_low and y_high (symmetric interval) is
     no larger than the numerical tolerance delta of u(y) for ``n_dig`` significant
     digits.  ``adaptive_converged`` is False if ``max_trials`` was reached first.
+
+    JCGM 101 allows stopping after two batches, where a standard deviation of two
+    values is itself uncertain by ~75 %; we require at least ``min_batches``.
 
     Returns
     -------
@@ -296,7 +299,7 @@ def run_adaptive(*, model: MeasurementModel, seed: int | None = None, p: float =
                                          float(((ok - ok.mean()) ** 2).sum()))
         h = len(stats)
         u_all = math.sqrt(m2 / (count - 1))
-        if h < 2 or u_all == 0:
+        if h < max(2, min_batches) or u_all == 0:
             continue
         # standard deviation of the average of the h batch values, for each of the four
         s = np.std(np.array(stats), axis=0, ddof=1) / math.sqrt(h)

@@ -155,9 +155,9 @@ class GSM19Emulator(_Emulator):
             return b"19#5\x0012.3 4853?.17 X9\r\n"
         if self.fault == "low_quality":
             quality = min(quality, 20)
-        return (
-            f"{t:%H%M%S}.{t.microsecond // 100_000} {field_nt:08.2f} {quality:02d}\r\n"
-        ).encode("ascii")
+        return (f"{t:%H%M%S}.{t.microsecond // 100_000} {field_nt:08.2f} {quality:02d}\r\n").encode(
+            "ascii"
+        )
 
     def _run(self) -> None:
         now = self.clock.now()

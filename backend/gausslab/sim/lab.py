@@ -24,7 +24,7 @@ from datetime import UTC, datetime
 from os import PathLike
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, Self
 
 import numpy as np
 
@@ -101,7 +101,7 @@ class VirtualLab:
     def _emulators(self) -> list[Any]:
         return [e for e in (self.magnetometer, *self.current_sources.values()) if e is not None]
 
-    def __enter__(self) -> VirtualLab:
+    def __enter__(self) -> Self:
         return self.start()
 
     def __exit__(
@@ -199,8 +199,12 @@ def run_sim(
     on exit so no worker opens ports that no longer exist.
     """
     stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)}
-    lab = VirtualLab(seed=seed, acceleration=acceleration, magnetometer_cycle_s=magnetometer_cycle_s)
+    previous = {
+        sig: signal.signal(sig, lambda *_: stop.set()) for sig in (signal.SIGINT, signal.SIGTERM)
+    }
+    lab = VirtualLab(
+        seed=seed, acceleration=acceleration, magnetometer_cycle_s=magnetometer_cycle_s
+    )
     try:
         with lab:
             path = lab.write_descriptor(descriptor_path)
@@ -216,7 +220,9 @@ def run_sim(
 def main(argv: list[str] | None = None) -> None:
     """``gausslab sim`` / ``python -m gausslab.sim.lab``."""
     parser = argparse.ArgumentParser(prog="gausslab sim", description="Run the virtual lab.")
-    parser.add_argument("--descriptor", default="var/sim-station.json", help="station descriptor path")
+    parser.add_argument(
+        "--descriptor", default="var/sim-station.json", help="station descriptor path"
+    )
     parser.add_argument("--acceleration", type=float, default=200.0, help="sim s per wall s")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--cycle", type=float, default=3.0, help="magnetometer cycle, sim s")

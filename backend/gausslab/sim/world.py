@@ -132,8 +132,15 @@ class World:
 
     def _ambient_locked(self, t: datetime) -> np.ndarray:
         seconds_of_day = t.hour * 3600 + t.minute * 60 + t.second + t.microsecond * 1e-6
-        diurnal = self.diurnal_amplitude_nt * math.cos(2 * math.pi * (seconds_of_day - 11 * 3600) / 86400)
-        return self.ambient_mean_nt + diurnal * self._diurnal_direction + self._walk_nt + self.disturbance_nt
+        diurnal = self.diurnal_amplitude_nt * math.cos(
+            2 * math.pi * (seconds_of_day - 11 * 3600) / 86400
+        )
+        return (
+            self.ambient_mean_nt
+            + diurnal * self._diurnal_direction
+            + self._walk_nt
+            + self.disturbance_nt
+        )
 
     def coil_field_nt(self, currents_a: Mapping[str, float] | None = None) -> np.ndarray:
         """Field vector of the coils in nT for ``currents_a`` (default: the present currents)."""
@@ -165,7 +172,9 @@ class World:
         with self._lock:
             if self._walk_time is not None and t > self._walk_time:
                 dt = (t - self._walk_time).total_seconds()
-                self._walk_nt += self.drift_nt_per_sqrt_s * math.sqrt(dt) * self._rng_ambient.normal(size=3)
+                self._walk_nt += (
+                    self.drift_nt_per_sqrt_s * math.sqrt(dt) * self._rng_ambient.normal(size=3)
+                )
             self._walk_time = t if self._walk_time is None else max(t, self._walk_time)
             ripple = self.current_noise_a * self._rng_magnetometer.normal(size=3)
             currents = {a: self._currents_a[a] + r for a, r in zip(AXES, ripple)}
