@@ -17,11 +17,13 @@ def _transport_options(broker_url: str) -> dict:
     if broker_url.startswith("filesystem://"):
         # The embedded demo's broker: a folder, no server.
         folder = get_settings().data_dir / "broker"
-        (folder / "processed").mkdir(parents=True, exist_ok=True)
+        for sub in ("processed", "control"):
+            (folder / sub).mkdir(parents=True, exist_ok=True)
         return {
             "data_folder_in": str(folder),
             "data_folder_out": str(folder),
             "processed_folder": str(folder / "processed"),
+            "control_folder": str(folder / "control"),
             "store_processed": False,
         }
     return {"visibility_timeout": 4 * 3600}  # longer than the longest acquisition
