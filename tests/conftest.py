@@ -6,6 +6,7 @@ import secrets
 import socket
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -16,7 +17,7 @@ import pytest
 from tests.helpers import bearer, make_user
 
 RUN_ID = secrets.token_hex(4)
-VAR = Path(__file__).resolve().parents[1] / "var" / f"test-{RUN_ID}"
+VAR = Path(tempfile.mkdtemp(prefix=f"gausslab-test-{RUN_ID}-"))
 PG_SERVER = os.environ.get("GAUSSLAB_TEST_POSTGRES", "postgresql+psycopg://postgres@127.0.0.1:5432")
 DB_NAME = f"gausslab_test_{RUN_ID}"
 REDIS_URL = os.environ.get("GAUSSLAB_TEST_REDIS", "redis://127.0.0.1:6379")
@@ -120,7 +121,6 @@ def virtual_lab():
     """The emulated instruments on real ptys, in this process; descriptor on disk."""
     from gausslab.sim.lab import VirtualLab
 
-    VAR.mkdir(parents=True, exist_ok=True)
     with VirtualLab(seed=7, acceleration=200.0) as lab:
         lab.write_descriptor(os.environ["GAUSSLAB_STATION_FILE"])
         yield lab

@@ -1,5 +1,6 @@
 """Thin Celery tasks: take ids, re-fetch, call the services; each is idempotent."""
 
+import gausslab.models  # noqa: F401 (every mapper, before the first query)
 from gausslab.db import session_factory
 from gausslab.hardware.station import Station
 from gausslab.runs import acquisition, solving

@@ -12,7 +12,7 @@ from gausslab.audit.router import router as audit_router
 from gausslab.auth.router import router as auth_router
 from gausslab.certificates.router import router as certificates_router
 from gausslab.deps import SessionDep
-from gausslab.errors import NotFound, install_error_handlers
+from gausslab.errors import NotFound, document_errors, install_error_handlers
 from gausslab.lab.router import router as lab_router
 from gausslab.runs.router import router as runs_router
 from gausslab.settings import get_settings
@@ -66,6 +66,7 @@ def create_app() -> FastAPI:
         openapi_url=f"{API_PREFIX}/openapi.json",
     )
     install_error_handlers(app)
+    document_errors(app)
     for router in [_health_router(), auth_router, lab_router, runs_router, certificates_router,
                    audit_router, *_calculators()]:
         app.include_router(router, prefix=API_PREFIX)

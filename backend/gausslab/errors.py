@@ -1,9 +1,19 @@
 """Domain errors and the one JSON error shape of the API: ``{"detail": str, "errors"?: [...]}``."""
 
+from typing import Any
+
 from fastapi import FastAPI, Request, status
 from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel
+
+
+class ErrorBody(BaseModel):
+    """The body of every error response."""
+
+    detail: str
+    errors: list[dict[str, Any]] | None = None
 
 
 class NotFound(LookupError):
@@ -41,3 +51,33 @@ def install_error_handlers(app: FastAPI) -> None:
             {"detail": message, "errors": errors},
             status_code=status.HTTP_422_UNPROCESSABLE_CONTENT,
         )
+
+
+def document_errors(app: FastAPI) -> None:
+    """Declare the one error shape in the OpenAPI schema (FastAPI's default 422 differs)."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema:
+            return app.openapi_schema
+        schema = build()
+        schemas = schema.setdefault("components", {}).setdefault("schemas", {})
+        schemas.pop("HTTPValidationError", None)
+        schemas.pop("ValidationError", None)
+        schemas["ErrorBody"] = ErrorBody.model_json_schema()
+        body = {"schema": {"$ref": "#/components/schemas/ErrorBody"}}
+        error = {"content": {"application/json": body}}
+        for path, operations in schema["paths"].items():
+            for operation in operations.values():
+                responses = operation.setdefault("responses", {})
+                if "422" in responses or operation.get("requestBody"):
+                    responses["422"] = {"description": "Invalid input", **error}
+                if operation.get("security"):
+                    responses.setdefault("401", {"description": "Not logged in", **error})
+                    responses.setdefault("403", {"description": "Role not allowed", **error})
+                if "{" in path:  # names a record that may not exist
+                    responses.setdefault("404", {"description": "Not found", **error})
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi

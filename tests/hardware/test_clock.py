@@ -9,6 +9,7 @@ import time
 from datetime import UTC, datetime, timedelta
 
 import pytest
+
 from gausslab.hardware.clock import AcceleratedClock, RealClock, sleep_until
 
 EPOCH_SIM = datetime(2026, 3, 1, 1, 0, tzinfo=UTC)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
+
 from gausslab.hardware.current_source import ScpiCurrentSource
 from gausslab.hardware.errors import InstrumentRejected, InstrumentTimeout, MalformedResponse
 from gausslab.hardware.transport import RecordingTransport, SerialTransport

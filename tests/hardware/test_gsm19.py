@@ -6,6 +6,7 @@ import time
 from datetime import UTC, datetime
 
 import pytest
+
 from gausslab.hardware.errors import InstrumentTimeout, MalformedResponse
 from gausslab.hardware.gsm19 import GSM19, Reading, parse_line
 from gausslab.hardware.transport import RecordingTransport, SerialTransport

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+
 from gausslab.hardware.clock import AcceleratedClock, RealClock
 from gausslab.hardware.errors import InstrumentError
 from gausslab.hardware.station import Station

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import pytest
+
 from gausslab.hardware.errors import InstrumentError, InstrumentTimeout
 from gausslab.hardware.transport import RecordingTransport, SerialTransport
 

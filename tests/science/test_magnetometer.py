@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
-from numpy.testing import assert_allclose
-from scipy.spatial.transform import Rotation
-
 from gausslab.science import jointfit as jf
 from gausslab.science import magnetometer as mg
+from numpy.testing import assert_allclose
+from scipy.spatial.transform import Rotation
 
 # Sensor resembling thesis Table 26: sensitivities, offsets and Δ1..Δ3.
 TRUE_S = np.array([0.9659, 0.9431, 0.9022])
@@ -126,8 +125,8 @@ def test_coil_method_fits_offsets_given_the_ambient_direction():
 
 def test_coil_method_input_errors():
     reading, remote = simulate_coil_run(np.random.default_rng(3))
-    kw = dict(reading_nt=reading, current_a=CURRENT, coil_constants_nt_per_a=COIL_S,
-              coil_angles_deg=COIL_ANGLES, ambient_nt=remote)
+    kw = {"reading_nt": reading, "current_a": CURRENT, "coil_constants_nt_per_a": COIL_S,
+          "coil_angles_deg": COIL_ANGLES, "ambient_nt": remote}
     with pytest.raises(ValueError, match="not separable"):
         mg.calibrate_in_coil_system(**kw)
     with pytest.raises(ValueError, match="not both"):

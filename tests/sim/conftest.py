@@ -6,6 +6,7 @@ from collections.abc import Iterator
 from datetime import UTC, datetime
 
 import pytest
+
 from gausslab.sim.lab import VirtualLab
 from gausslab.sim.world import World
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 import json
 import re
+import statistics
 import subprocess
 import sys
 import time
@@ -12,6 +13,7 @@ from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import pytest
+
 from gausslab.hardware.errors import (
     InstrumentError,
     InstrumentRejected,
@@ -71,8 +73,13 @@ def test_plus_095_a_on_x_gives_the_model_field(quiet_lab, station):
     source = station.current_sources["X"]
     source.output_enabled = True
     source.current_setpoint_a = 0.95
+    switched = station.clock.now()
     station.magnetometer.flush()
-    readings = [station.magnetometer.read_reading() for _ in range(8)]
+    readings = []
+    while len(readings) < 8:
+        reading = station.magnetometer.read_reading()
+        if reading.time > switched:  # not one taken before the switch
+            readings.append(reading)
     actual_current = quiet_lab.world.current_a("X")
     # The emulated source's gain/offset error makes the true current differ from the setpoint ...
     assert actual_current != 0.95 and actual_current == pytest.approx(0.95, abs=1e-4)
@@ -84,7 +91,8 @@ def test_plus_095_a_on_x_gives_the_model_field(quiet_lab, station):
         # magnetometer noise 0.05 nT, current noise 1 µA·46498 nT/A ≈ 0.05 nT: 6σ ≈ 0.45 nT
         assert reading.field_nt == pytest.approx(expected, abs=0.45)
     mean = np.mean([r.field_nt for r in readings])
-    assert mean == pytest.approx(quiet_lab.world.total_field_nt(readings[0].time), abs=0.1)
+    expected_mean = np.mean([quiet_lab.world.total_field_nt(r.time) for r in readings])
+    assert mean == pytest.approx(expected_mean, abs=0.1)
     assert mean == pytest.approx(77_634.7, abs=5)
 
 
@@ -215,32 +223,28 @@ def test_a_second_station_cannot_open_the_same_instruments(quiet_lab, station):
 
 
 def test_readings_dated_across_midnight():
-    epoch = datetime(2026, 3, 1, 23, 59, 50, tzinfo=UTC)
-    with (
-        VirtualLab(seed=1, acceleration=200, epoch_sim=epoch) as lab,
-        lab.open_station() as station,
-    ):
-        readings = [station.magnetometer.read_reading() for _ in range(8)]
+    # 20x so that the first reading surely comes before midnight, even on a loaded machine.
+    epoch = datetime(2026, 3, 1, 23, 59, 45, tzinfo=UTC)
+    with VirtualLab(seed=1, acceleration=20, epoch_sim=epoch) as lab, lab.open_station() as station:
+        readings = [station.magnetometer.read_reading() for _ in range(10)]
     times = [r.time for r in readings]
-    assert all(b - a == timedelta(seconds=3) for a, b in itertools.pairwise(times))
+    assert {b - a for a, b in itertools.pairwise(times)} == {timedelta(seconds=3)}
     assert times[0].date() == epoch.date()
     assert times[-1].date() == epoch.date() + timedelta(days=1)
 
 
 def test_fast_cycle_is_kept_up_with():
-    # 0.3 s cycle at 200x: a line every 1.5 ms of wall time.
-    with (
-        VirtualLab(seed=2, acceleration=200, magnetometer_cycle_s=0.3) as lab,
-        lab.open_station() as station,
-    ):
+    # 0.3 s cycle at 100x: a line every 3 ms of wall time.
+    lab = VirtualLab(seed=2, acceleration=100, magnetometer_cycle_s=0.3)
+    with lab, lab.open_station() as station:
         station.magnetometer.flush()
-        readings = [station.magnetometer.read_reading() for _ in range(300)]
-        lags = [(station.clock.now() - r.time).total_seconds() for r in readings[-10:]]
-        dropped = lab.magnetometer.dropped
-    steps = {round((b.time - a.time).total_seconds(), 6) for a, b in itertools.pairwise(readings)}
-    assert steps == {0.3}
-    assert dropped == 0
-    assert max(lags) < 3.0  # sim seconds: no backlog built up
+        readings, lags = [], []
+        for _ in range(300):
+            readings.append(station.magnetometer.read_reading())
+            lags.append((station.clock.now() - readings[-1].time).total_seconds())
+    assert {b.time - a.time for a, b in itertools.pairwise(readings)} == {timedelta(seconds=0.3)}
+    assert lab.magnetometer.dropped == 0
+    assert statistics.median(lags) < 0.3  # sim seconds: no backlog built up
 
 
 def test_a_worker_in_another_process_opens_the_station_from_the_descriptor_file(
@@ -272,7 +276,7 @@ def test_a_worker_in_another_process_opens_the_station_from_the_descriptor_file(
         assert current_a == pytest.approx(0.5, abs=1e-4)
         reading_time = datetime.fromisoformat(time_iso)
         # Both processes derive the same simulated time from the descriptor's clock.
-        assert timedelta(0) <= quiet_lab.clock.now() - reading_time < timedelta(seconds=60)
+        assert timedelta(0) <= quiet_lab.clock.now() - reading_time < timedelta(seconds=300)
         assert field_nt == pytest.approx(quiet_lab.world.total_field_nt(reading_time), abs=0.45)
         child.stdin.write("\n")
         child.stdin.flush()

@@ -7,8 +7,9 @@ from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import pytest
-from gausslab.sim.world import TRUE_CONSTANTS_NT_PER_A, World
 from numpy.testing import assert_allclose
+
+from gausslab.sim.world import TRUE_CONSTANTS_NT_PER_A, World
 
 T0 = datetime(2026, 3, 1, 1, 0, tzinfo=UTC)
 
@@ -76,6 +77,19 @@ def test_coil_constant_recovered_by_the_closed_form():
         b1, b2 = world.total_field_nt(T0, {axis: i1}), world.total_field_nt(T0, {axis: i2})
         s2 = (i1 * b2**2 - i2 * b1**2 - (i1 - i2) * b_e**2) / (i1 * i2 * (i2 - i1))
         assert math.sqrt(s2) == pytest.approx(true_constant, rel=1e-12)
+
+
+def test_a_reading_shows_the_currents_in_effect_at_its_own_time():
+    # However late an emulator thread computes a reading, a current switched
+    # after the reading's timestamp does not leak into it.
+    world = quiet_world()
+    world.set_current("X", 0.95, at=T0)
+    assert world.current_a("X", T0 - timedelta(seconds=1)) == 0.0
+    assert world.current_a("X") == world.current_a("X", T0) == 0.95
+    assert world.measure_total_field(T0 - timedelta(seconds=3))[0] == pytest.approx(49_133.2, abs=1)
+    assert world.measure_total_field(T0 + timedelta(seconds=3))[0] == pytest.approx(77_634.7, abs=1)
+    world.set_current("X", 0.0)  # for all time
+    assert world.current_a("X", T0 + timedelta(seconds=3)) == 0.0
 
 
 def test_same_seed_same_readings_other_seed_different():

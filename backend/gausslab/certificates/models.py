@@ -21,5 +21,5 @@ class Certificate(Base):
     sha256: Mapped[str] = mapped_column(String(64))
     pdf: Mapped[bytes] = mapped_column(LargeBinary())
 
-    result: Mapped[Result] = relationship()
+    result: Mapped[Result] = relationship(back_populates="certificate")
     issued_by: Mapped[User] = relationship()

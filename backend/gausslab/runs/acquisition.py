@@ -48,12 +48,14 @@ def _record_step(
     loses nothing already measured.
     """
     source = station.current_sources[run.axis.name]
+    source.current_setpoint_a = step.current_a
+    # The step starts once the source has confirmed the setpoint: under an accelerated
+    # clock even the command round trip is seconds of station time.
     started = station.clock.now()
     ends = started + timedelta(seconds=run.parameters["dwell_s"])
     session.add(RunStep(run_id=run.id, index=index, repetition=step.repetition,
                         commanded_current_a=step.current_a, started_at=started, ended_at=ends))
     session.commit()
-    source.current_setpoint_a = step.current_a
     station.magnetometer.flush()
     while (reading := station.magnetometer.read_reading()).time < ends:
         current = source.current_a
@@ -62,7 +64,9 @@ def _record_step(
                    value=reading.field_nt, step=index),
             Sample(run_id=run.id, time=reading.time, channel="quality",
                    value=reading.quality, step=index),
-            Sample(run_id=run.id, time=station.clock.now(), channel="current_a",
+            # Sampled with the reading: the source holds its setpoint within the step, and
+            # under an accelerated clock "now" would drift far past the reading's instant.
+            Sample(run_id=run.id, time=reading.time, channel="current_a",
                    value=current, step=index),
         ])
         session.commit()

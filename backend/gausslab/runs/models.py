@@ -59,6 +59,10 @@ class Run(Base):
     def operator_email(self) -> str:
         return self.operator.email
 
+    @property
+    def certificate(self):
+        return self.result.certificate if self.result else None
+
 
 class RunStep(Base):
     """One excitation step as it was carried out (the segmentation schedule)."""
@@ -109,3 +113,6 @@ class Result(Base):
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
 
     run: Mapped[Run] = relationship(back_populates="result")
+    certificate: Mapped["Certificate | None"] = relationship(  # noqa: F821 (certificates)
+        back_populates="result", viewonly=True
+    )

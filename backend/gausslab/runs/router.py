@@ -40,9 +40,12 @@ def get_samples(
     run_id: int,
     after_id: Annotated[int, Query(ge=0)] = 0,
     limit: Annotated[int, Query(ge=1, le=service.MAX_SAMPLE_PAGE)] = 5000,
+    channel: Annotated[list[str] | None, Query(description="only these channels")] = None,
 ) -> SamplePage:
     """The time record in insertion order; poll with ``after_id`` for live updates."""
-    samples = service.samples_after(session, run_id, after_id=after_id, limit=limit)
+    samples = service.samples_after(
+        session, run_id, after_id=after_id, limit=limit, channels=channel
+    )
     return SamplePage(
         items=[SampleRead.model_validate(s) for s in samples],
         next_after_id=samples[-1].id if samples else after_id,

@@ -1,7 +1,9 @@
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from gausslab.certificates.schemas import CertificateRead
 
 from gausslab.runs.models import Procedure, RunState
 
@@ -16,6 +18,20 @@ class CoilConstantRunCreate(BaseModel):
     repetitions: int = Field(default=20, ge=2, le=500)
     dwell_s: float = Field(default=20.0, ge=5.0, le=600.0, description="duration of each step")
     dead_band_s: float = Field(default=3.0, ge=0.0, description="settling time dropped after a switch")
+    drift_limit_nt: float | None = Field(
+        default=20.0, gt=0,
+        description="exclude a repetition whose ambient field, read in the zero steps around "
+        "it, varies by more than this (nT); null: keep every repetition",
+    )
+
+    @model_validator(mode="after")
+    def _dead_band_inside_dwell(self) -> "CoilConstantRunCreate":
+        if self.dead_band_s >= self.dwell_s:
+            raise ValueError(
+                f"dead_band_s ({self.dead_band_s} s) must be shorter than dwell_s "
+                f"({self.dwell_s} s), or no reading of a step would be used"
+            )
+        return self
 
 
 class RunStepRead(BaseModel):
@@ -58,6 +74,7 @@ class RunRead(BaseModel):
     started_at: datetime | None
     finished_at: datetime | None
     result: ResultRead | None
+    certificate: CertificateRead | None
 
 
 class SampleRead(BaseModel):

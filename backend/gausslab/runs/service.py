@@ -97,11 +97,14 @@ def get_result(session: Session, run_id: int) -> Result:
     return run.result
 
 
-def samples_after(session: Session, run_id: int, *, after_id: int, limit: int) -> list[Sample]:
+def samples_after(
+    session: Session, run_id: int, *, after_id: int, limit: int, channels: list[str] | None = None
+) -> list[Sample]:
     get_run(session, run_id)
     query = (
         select(Sample)
         .where(Sample.run_id == run_id, Sample.id > after_id)
+        .where(Sample.channel.in_(channels) if channels else True)
         .order_by(Sample.id)
         .limit(min(limit, MAX_SAMPLE_PAGE))
     )

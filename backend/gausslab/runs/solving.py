@@ -45,11 +45,15 @@ def solve_coil_constant(session: Session, run: Run) -> Result:
                                n_steps=len(steps))
 
     field, current = step_means("field_nt"), step_means("current_a")
+    # A step without readings after its dead band cannot contribute; the solver then
+    # excludes the repetition it belonged to, and says so.
+    measured = (field.count > 0) & (current.count > 0)
     solved = solve_coil_constant_sequence(
-        step_repetition=np.array([s.repetition for s in steps]),
-        step_current_a=current.mean,
-        step_field_nt=field.mean,
-        step_time_s=field.mid_time_s,
+        step_repetition=np.array([s.repetition for s in steps])[measured],
+        step_current_a=current.mean[measured],
+        step_field_nt=field.mean[measured],
+        step_time_s=field.mid_time_s[measured],
+        drift_limit_nt=run.parameters.get("drift_limit_nt"),
     )
     u = solved.std_error_nt_per_a
     return Result(
@@ -72,6 +76,7 @@ def solve_coil_constant(session: Session, run: Run) -> Result:
             "repetition_time_s": [float(t) for t in solved.repetition_time_s],
             "excluded": [[int(r), str(why)] for r, why in solved.excluded],
             "samples_per_step": field.count.tolist(),
+            "steps_without_readings": np.flatnonzero(~measured).tolist(),
         },
         software_version=__version__,
     )

@@ -363,12 +363,13 @@ def solve_coil_constant_sequence(*, step_repetition, step_current_a, step_field_
             notes.append(f"repetition {label}: no zero step {side} it; ambient held constant, "
                          "drift not checked")
         if drift_limit_nt is not None and drift[j] > drift_limit_nt:
-            excluded.append((label, f"ambient changed by {drift[j]:.3g} nT between the zero steps "
-                                    f"bracketing it (limit {drift_limit_nt:.3g} nT)"))
+            reason = (f"ambient changed by {drift[j]:.3g} nT between the zero steps bracketing it "
+                      f"(limit {drift_limit_nt:.3g} nT)")
+            excluded.append((label, reason))
             continue
         if np.unique(current[idx]).size < 2:
-            excluded.append((label, f"has {np.unique(current[idx]).size} distinct non-zero current; "
-                                    "needs at least 2"))
+            reason = f"has {np.unique(current[idx]).size} distinct non-zero current; needs at least 2"
+            excluded.append((label, reason))
             continue
         try:
             fit = constant_least_squares(current_a=current[idx], field_nt=field[idx],
@@ -505,6 +506,57 @@ def coil_constant_model(*, voltage1_v: float, voltage2_v: float, shunt: Shunt,
         raise ValueError("fields inconsistent with the model: S^2 <= 0 at the estimates "
                          "(check B_E and current signs)")
     return model
+
+
+def _least_squares_constant(values: Mapping[str, np.ndarray], k: int) -> np.ndarray:
+    """S from K readings by the weighted normal equations of :func:`constant_least_squares`.
+
+    Written out (2x2) so that it is vectorised over trials and complex-step safe.
+    """
+    i = np.stack([np.asarray(values[f"I{j}"]) for j in range(k)])
+    b = np.stack([np.asarray(values[f"B{j}"]) for j in range(k)])
+    w = 1.0 / (2.0 * b)
+    x1, x2, y = i * i * w, i * w, (b * b - np.asarray(values["B_E"]) ** 2) * w
+    n11, n12, n22 = (x1 * x1).sum(0), (x1 * x2).sum(0), (x2 * x2).sum(0)
+    g1, g2 = (x1 * y).sum(0), (x2 * y).sum(0)
+    a = (n22 * g1 - n12 * g2) / (n11 * n22 - n12 * n12)
+    return np.sqrt(a) if np.iscomplexobj(a) else np.sqrt(np.where(a > 0, a, np.nan))
+
+
+def coil_constant_readings_model(*, current_a, field_nt, ambient_nt: float, current_u_a: float,
+                                 field_u_nt: float, ambient_u_nt: float) -> MeasurementModel:
+    """Model of S from K >= 2 readings with independent normal inputs (the calculator's model).
+
+    Inputs ``I0..``, ``B0..`` (each reading's current and field) and ``B_E``, with the
+    given standard uncertainties; S as in :func:`constant_least_squares` (eq. 20 for
+    K = 2).  Prefer :func:`coil_constant_model` when the instruments are known.
+
+    Parameters
+    ----------
+    current_a, field_nt : array_like, shape (K,)
+    ambient_nt : float
+    current_u_a, field_u_nt, ambient_u_nt : float
+        Standard uncertainties in A and nT.
+
+    Returns
+    -------
+    MeasurementModel
+        Output ``S`` in nT/A.
+    """
+    constant_least_squares(current_a=current_a, field_nt=field_nt, ambient_nt=ambient_nt)  # validates
+    i, b = np.asarray(current_a, dtype=float), np.asarray(field_nt, dtype=float)
+    for name, u in (("current_u_a", current_u_a), ("field_u_nt", field_u_nt),
+                    ("ambient_u_nt", ambient_u_nt)):
+        if not (math.isfinite(u) and u >= 0):
+            raise ValueError(f"{name} must be finite and >= 0, got {u}")
+    k = i.size
+    inputs = [Input.normal(f"I{j}", i[j], standard_uncertainty=current_u_a, unit="A",
+                           description=f"current, reading {j}") for j in range(k)]
+    inputs += [Input.normal(f"B{j}", b[j], standard_uncertainty=field_u_nt, unit="nT",
+                            description=f"field, reading {j}") for j in range(k)]
+    inputs.append(Input.normal("B_E", float(ambient_nt), standard_uncertainty=ambient_u_nt,
+                               unit="nT", description="ambient field (zero-current step)"))
+    return MeasurementModel("S", "nT/A", tuple(inputs), functools.partial(_least_squares_constant, k=k))
 
 
 def coil_constant_budget(**kwargs) -> Budget:

@@ -34,8 +34,8 @@ Inside, angles are radians.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -45,8 +45,8 @@ __all__ = [
     "JointFitResult",
     "coil_axes",
     "coil_field_nt",
-    "scalar_model",
     "fit_coil_system",
+    "scalar_model",
 ]
 
 PARAMETER_NAMES: tuple[str, ...] = (
@@ -303,6 +303,12 @@ def _check_data(current_a, field_nt, ambient_delta_nt):
     return current, delta
 
 
+def _column_rank(design: np.ndarray) -> int:
+    """Rank after scaling columns to unit norm (currents² and 1 differ in scale)."""
+    norm = np.linalg.norm(design, axis=0)
+    return int(np.linalg.matrix_rank(design / np.where(norm > 0, norm, 1.0)))
+
+
 def _algebraic_start(current: np.ndarray, field: np.ndarray) -> np.ndarray:
     """Closed-form start from B² = IᵀGI + 2cᵀI + |B_E|², linear in (G, c, |B_E|²)."""
     ix, iy, iz = current.T
@@ -310,7 +316,7 @@ def _algebraic_start(current: np.ndarray, field: np.ndarray) -> np.ndarray:
         [ix**2, iy**2, iz**2, 2 * ix * iy, 2 * ix * iz, 2 * iy * iz, 2 * ix, 2 * iy, 2 * iz,
          np.ones_like(ix)]
     )
-    if np.linalg.matrix_rank(design / np.linalg.norm(design, axis=0)) < 10:
+    if _column_rank(design) < 10:
         raise ValueError(
             "the currents do not excite all pairs of axes together; the algebraic start "
             "needs steps with two coils on at once — pass a start from the stepwise results"
@@ -331,7 +337,7 @@ def _ambient_start(s, angles, current, field):
     a = (_axes_rad(angles) * s[:, None]).T
     lhs = field**2 - np.sum((current @ a.T) ** 2, axis=1)
     design = np.column_stack([2 * current, np.ones(len(field))])
-    if np.linalg.matrix_rank(design / np.linalg.norm(design, axis=0)) < 4:
+    if _column_rank(design) < 4:
         raise ValueError("the currents do not excite all three axes; ambient is not determined")
     c = np.linalg.lstsq(design, lhs, rcond=None)[0][:3]
     return np.linalg.solve(a.T, c)

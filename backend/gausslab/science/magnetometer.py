@@ -53,17 +53,17 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from gausslab.science.jointfit import coil_field_nt
+from gausslab.science.jointfit import _column_rank, coil_field_nt
 
 __all__ = [
     "CoilMethodCalibration",
     "ScalarCalibration",
-    "olsen_angles_deg",
-    "non_orthogonality_matrix",
     "axis_angles_deg",
     "calibrate_in_coil_system",
-    "scalar_rotation_model",
     "calibrate_scalar_rotation",
+    "non_orthogonality_matrix",
+    "olsen_angles_deg",
+    "scalar_rotation_model",
 ]
 
 _DEG = np.pi / 180.0
@@ -307,7 +307,7 @@ def calibrate_in_coil_system(
         if offset.shape != (3,):
             raise ValueError(f"offset_nt must have shape (3,), got {offset.shape}")
         design = np.column_stack([b_site, b_coil])
-    if np.linalg.matrix_rank(design) < 4:
+    if _column_rank(design) < 4:
         raise ValueError("the excitations do not determine all 4 unknowns per axis; apply at "
                          "least 4 independent coil field combinations (thesis Table 24)")
 

@@ -151,9 +151,9 @@ class Input:
         loc, a = self.estimate, self.scale
         match self.distribution:
             case "normal":
-                return loc + a * rng.standard_normal(size)
+                return rng.normal(loc, a, size)
             case "rectangular":
-                return loc + a * rng.uniform(-1.0, 1.0, size)
+                return rng.uniform(loc - a, loc + a, size)
             case "triangular":
                 # sum of two uniforms on (-a/2, a/2) is triangular on (-a, a)
                 return loc + a * (rng.random(size) + rng.random(size) - 1.0)

@@ -8,8 +8,8 @@ evaluation failed (NaN, e.g. a non-converged solve) instead of dropping them
 silently.
 
 Reproducibility and chunking: trials are generated in blocks of ``block_size``;
-block ``i`` draws from ``SeedSequence(seed, spawn_key=(i,))``, an independent
-stream.  A run can therefore be split into chunks of whole blocks, evaluated on
+input ``j`` of block ``i`` draws from ``SeedSequence(seed, spawn_key=(i, j))``, an
+independent stream.  A run can therefore be split into chunks of whole blocks, evaluated on
 different workers (:func:`run_chunk`) and merged (:func:`merge_chunks`) into the
 same result as one run, except that the merged quantiles come from a fine common
 histogram rather than from the sorted sample.
@@ -18,7 +18,9 @@ histogram rather than from the sorted sample.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,52 +52,73 @@ def numerical_tolerance(*, standard_uncertainty: float, n_dig: int = 2) -> float
     return 0.5 * 10.0**exponent
 
 
-def block_generator(*, seed: int, block: int) -> np.random.Generator:
-    """Independent random stream of block ``block`` of a run with ``seed``."""
-    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(block,))))
+def input_generator(*, seed: int, block: int, stream: int) -> np.random.Generator:
+    """Independent random stream number ``stream`` of block ``block`` of a run with ``seed``.
+
+    Each input has its own stream (its index in the model), so the sample does not
+    depend on how the inputs are drawn (in turn or concurrently).
+    """
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(block, stream))))
 
 
-def sample_inputs(*, model: MeasurementModel, rng: np.random.Generator,
+_POOL: ThreadPoolExecutor | None = None
+_POOL_MIN_SIZE = 20_000  # below this, thread hand-off costs more than it saves
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(max_workers=os.cpu_count() or 1, thread_name_prefix="mc-sample")
+    return _POOL
+
+
+def sample_inputs(*, model: MeasurementModel, seed: int, block: int,
                   size: int) -> dict[str, np.ndarray]:
-    """Draw ``size`` joint samples of the model's inputs.
+    """Draw ``size`` joint samples of the model's inputs for block ``block``.
 
-    Independent inputs are drawn from their own distributions.  Correlated inputs
+    Independent inputs are drawn from their own distributions (numpy releases the GIL
+    while filling, so large blocks are drawn on all cores).  Correlated inputs
     (``model.correlation``) must be normal; they are drawn from the multivariate
-    normal by Cholesky factorisation (JCGM 101 §6.4.8).
+    normal (JCGM 101 §6.4.8) with one stream for the group.
 
     Returns
     -------
     dict
         Input name -> ndarray of shape (size,).
     """
-    values: dict[str, np.ndarray] = {}
-    correlated = np.zeros(len(model.inputs), dtype=bool)
+    n = len(model.inputs)
+    correlated = np.zeros(n, dtype=bool)
     if model.correlation is not None:
-        off_diagonal = np.abs(model.correlation - np.eye(len(model.inputs))) > 0
-        correlated = off_diagonal.any(axis=1)
+        correlated = (np.abs(model.correlation - np.eye(n)) > 0).any(axis=1)
         bad = [x.name for x, c in zip(model.inputs, correlated) if c and x.distribution != "normal"]
         if bad:
             raise ValueError(f"correlated inputs must be normal for Monte Carlo, not {bad}; "
                              "model the shared error source as an input instead")
-    for inp, corr in zip(model.inputs, correlated):
-        if not corr:
-            values[inp.name] = inp.sample(rng=rng, size=size)
+
+    def draw(i: int) -> np.ndarray:
+        inp = model.inputs[i]
+        return inp.sample(rng=input_generator(seed=seed, block=block, stream=i), size=size)
+
+    independent = [i for i in range(n) if not correlated[i]]
+    drawn = _pool().map(draw, independent) if size >= _POOL_MIN_SIZE else map(draw, independent)
+    values = {model.inputs[i].name: x for i, x in zip(independent, drawn)}
     if correlated.any():
         idx = np.flatnonzero(correlated)
         r = model.correlation[np.ix_(idx, idx)]
         # eigen-factor rather than Cholesky: tolerates a semi-definite matrix (|r| = 1)
         w, v = np.linalg.eigh(r)
         factor = v * np.sqrt(np.clip(w, 0.0, None))
+        rng = input_generator(seed=seed, block=block, stream=n)
         z = rng.standard_normal((size, idx.size)) @ factor.T
         for column, i in enumerate(idx):
             inp = model.inputs[i]
             values[inp.name] = inp.estimate + inp.standard_uncertainty * z[:, column]
-    return values
+    return {x.name: values[x.name] for x in model.inputs}
 
 
 def evaluate_block(*, model: MeasurementModel, seed: int, block: int, size: int) -> np.ndarray:
     """Model values of one block of trials, shape (size,); NaN marks a failed trial."""
-    values = sample_inputs(model=model, rng=block_generator(seed=seed, block=block), size=size)
+    values = sample_inputs(model=model, seed=seed, block=block, size=size)
     y = np.asarray(model.function(values), dtype=float)
     if y.shape != (size,):
         raise ValueError(f"model function returned shape {y.shape}, expected ({size},)")

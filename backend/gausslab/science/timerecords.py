@@ -15,17 +15,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = [
-    "StepStatistics",
-    "Screening",
-    "MergedRecord",
     "AmbientSurvey",
+    "MergedRecord",
+    "Screening",
+    "StepStatistics",
+    "ambient_survey",
+    "merge_records",
+    "screen_by_current",
+    "screen_outliers_mad",
+    "screen_quality",
     "segment_by_schedule",
     "step_statistics",
-    "screen_by_current",
-    "screen_quality",
-    "screen_outliers_mad",
-    "merge_records",
-    "ambient_survey",
 ]
 
 _MAD_TO_SIGMA = 1.482602218505602  # 1/Φ⁻¹(3/4): MAD of a normal sample → σ
@@ -454,8 +454,8 @@ def merge_records(*, time_s, source_time_s, source_values, max_gap_s: float,
         bracketed = (j >= 1) & (j <= m - 1)
         gap = np.where(exact, 0.0, np.where(bracketed, ts[right] - ts[left], np.inf))
         matched = exact | (bracketed & (gap <= max_gap_s))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            w = np.where(exact, 0.0, (t - ts[left]) / (ts[right] - ts[left]))
+        span = np.where(bracketed & ~exact, ts[right] - ts[left], 1.0)
+        w = np.where(bracketed & ~exact, (t - ts[left]) / span, 0.0)
         w = w.reshape((-1,) + (1,) * (vs.ndim - 1))
         values = (1 - w) * vs[left] + w * vs[right]
     else:

@@ -33,9 +33,10 @@ from gausslab.sim.world import World
 
 log = logging.getLogger(__name__)
 
-# Readings nobody collects are dropped once this much is queued, as on a
-# serial line with no listener, rather than blocking or tearing a line.
-_MAX_QUEUED_BYTES = 2048
+# Readings nobody collects are dropped once this much is queued (a pty holds
+# about 4 KB in its line discipline), as on a serial line with no listener.
+# At 200x with a 3 s cycle that is 2 s of wall time without reading.
+_MAX_QUEUED_BYTES = 3072
 
 
 class PtyPort:
@@ -48,6 +49,7 @@ class PtyPort:
         tty.setraw(self._slave, termios.TCSANOW)
         os.set_blocking(self.master, False)
         self.port = os.ttyname(self._slave)
+        self._tail = b""  # the unwritten end of a partly written message
 
     def queued(self) -> int:
         """Bytes sent to the slave side and not yet read by the driver."""
@@ -55,14 +57,24 @@ class PtyPort:
         return struct.unpack("i", raw)[0]
 
     def send(self, data: bytes) -> bool:
-        """Write ``data`` whole, or drop it if the driver is not reading; True if sent."""
-        if self.queued() + len(data) > _MAX_QUEUED_BYTES:
+        """Queue ``data`` whole, or drop it if the driver is not reading; True if queued.
+
+        A message is never torn: the rest of a partial write goes out first next time.
+        """
+        self._write_tail()
+        if self._tail or self.queued() + len(data) > _MAX_QUEUED_BYTES:
             return False
-        try:
-            os.write(self.master, data)
-        except BlockingIOError:
-            return False
+        self._tail = data
+        self._write_tail()
         return True
+
+    def _write_tail(self) -> None:
+        while self._tail:
+            try:
+                written = os.write(self.master, self._tail)
+            except BlockingIOError:
+                return
+            self._tail = self._tail[written:]
 
     def receive(self, timeout: float) -> bytes:
         """Bytes the driver wrote, waiting at most ``timeout`` s (b"" if none)."""
@@ -155,9 +167,8 @@ class GSM19Emulator(_Emulator):
             return b"19#5\x0012.3 4853?.17 X9\r\n"
         if self.fault == "low_quality":
             quality = min(quality, 20)
-        return (f"{t:%H%M%S}.{t.microsecond // 100_000} {field_nt:08.2f} {quality:02d}\r\n").encode(
-            "ascii"
-        )
+        text = f"{t:%H%M%S}.{t.microsecond // 100_000} {field_nt:08.2f} {quality:02d}\r\n"
+        return text.encode("ascii")
 
     def _run(self) -> None:
         now = self.clock.now()
@@ -166,14 +177,15 @@ class GSM19Emulator(_Emulator):
             microseconds=-(-now.microsecond // 100_000) * 100_000
         )
         while not self._stop.is_set():
-            lag = (self.clock.now() - tick) / self.cycle
-            if lag < 0:
-                self._stop.wait(-lag * self.cycle.total_seconds() / self.clock.acceleration)
+            wall_lag_s = (self.clock.now() - tick).total_seconds() / self.clock.acceleration
+            if wall_lag_s < 0:
+                self._stop.wait(-wall_lag_s)
                 continue
-            if lag > 10:
-                # Far behind (the process was starved): skip the missed cycles
-                # like an instrument would, staying on the grid.
-                tick += int(lag) * self.cycle
+            # A thread delayed by the scheduler catches up: the world answers
+            # for the tick's time, so late readings are still right. Only
+            # after a real suspension (a second or more) are cycles skipped.
+            if wall_lag_s > 1.0:
+                tick += int((self.clock.now() - tick) / self.cycle) * self.cycle
             line = self.line(tick)
             if self.fault != "silent":
                 if self.pty.send(line):
@@ -194,6 +206,7 @@ class ScpiCurrentSourceEmulator(_Emulator):
     Parameters
     ----------
     world : the physics model whose coil current this source sets.
+    clock : stamps each current change with simulated time.
     axis : "X", "Y" or "Z".
     compliance_a : hardware limit in A; larger setpoints give error -222.
     gain_error : relative error of the output current (true = set·(1+gain)+offset).
@@ -205,6 +218,7 @@ class ScpiCurrentSourceEmulator(_Emulator):
     def __init__(
         self,
         world: World,
+        clock: AcceleratedClock,
         axis: str,
         *,
         compliance_a: float = 2.2,
@@ -213,6 +227,7 @@ class ScpiCurrentSourceEmulator(_Emulator):
     ) -> None:
         super().__init__(f"current_source {axis}")
         self.world = world
+        self.clock = clock
         self.axis = axis
         self.compliance_a = compliance_a
         self.gain_error = gain_error
@@ -225,7 +240,7 @@ class ScpiCurrentSourceEmulator(_Emulator):
 
     def _apply(self) -> None:
         actual = self.setpoint_a * (1 + self.gain_error) + self.offset_a if self.output_on else 0.0
-        self.world.set_current(self.axis, actual)
+        self.world.set_current(self.axis, actual, at=self.clock.now())
 
     def handle(self, line: bytes) -> bytes | None:
         """Execute one command line (without LF); return the response bytes or None."""

@@ -77,7 +77,7 @@ class VirtualLab:
         self.current_sources: dict[str, ScpiCurrentSourceEmulator] = {}
 
     # -- life cycle -------------------------------------------------------------
-    def start(self) -> VirtualLab:
+    def start(self) -> Self:
         """Open the ptys and start the emulator threads."""
         if self.clock is not None:
             raise RuntimeError("virtual lab already started")
@@ -86,7 +86,9 @@ class VirtualLab:
         )
         self.magnetometer = GSM19Emulator(self.world, self.clock, cycle_s=self.magnetometer_cycle_s)
         self.current_sources = {
-            axis: ScpiCurrentSourceEmulator(self.world, axis, compliance_a=self.compliance_a)
+            axis: ScpiCurrentSourceEmulator(
+                self.world, self.clock, axis, compliance_a=self.compliance_a
+            )
             for axis in AXES
         }
         for emulator in self._emulators():

@@ -23,7 +23,7 @@ from __future__ import annotations
 import math
 import threading
 from collections.abc import Mapping, Sequence
-from datetime import datetime
+from datetime import UTC, datetime
 
 import numpy as np
 
@@ -38,6 +38,9 @@ AMBIENT_NT = (18810.0, -15.0, 45390.0)
 #: GSM-19 range and gradient tolerance
 RANGE_NT = (20_000.0, 120_000.0)
 GRADIENT_TOLERANCE_NT_PER_M = 10_000.0
+
+_ALWAYS = datetime.min.replace(tzinfo=UTC)
+_KEPT_CHANGES = 256  # current changes kept per axis (readings are never that late)
 
 
 def _unit(v: Sequence[float]) -> np.ndarray:
@@ -101,7 +104,9 @@ class World:
         self._rng_ambient, self._rng_magnetometer = streams[0], streams[1]
         self._rng_ammeter = dict(zip(AXES, streams[2:]))
 
-        self._currents_a = dict.fromkeys(AXES, 0.0)
+        # Per axis, (since, current_a) changes in time order: a reading the
+        # emulator computes late still sees the currents in effect at its time.
+        self._changes: dict[str, list[tuple[datetime, float]]] = {a: [(_ALWAYS, 0.0)] for a in AXES}
         self._walk_nt = np.zeros(3)
         self._walk_time: datetime | None = None
         # The diurnal variation is mostly horizontal (Sq current system).
@@ -109,20 +114,43 @@ class World:
         self._lock = threading.Lock()
 
     # -- currents -------------------------------------------------------------
-    def set_current(self, axis: str, current_a: float) -> None:
-        """Set the current flowing in coil ``axis`` in A (0 when the output is off)."""
-        with self._lock:
-            self._currents_a[axis] = float(current_a)
+    def set_current(self, axis: str, current_a: float, at: datetime | None = None) -> None:
+        """Set the current in coil ``axis`` in A from time ``at`` on (None: for all time).
 
-    def current_a(self, axis: str) -> float:
-        """The noise-free current in coil ``axis`` in A."""
+        0 A when the source's output is off.
+        """
         with self._lock:
-            return self._currents_a[axis]
+            changes = self._changes[axis]
+            if at is None:
+                changes[:] = [(_ALWAYS, float(current_a))]
+            else:
+                changes.append((at, float(current_a)))
+                del changes[:-_KEPT_CHANGES]
+
+    def current_a(self, axis: str, t: datetime | None = None) -> float:
+        """The noise-free current in coil ``axis`` in A at ``t`` (default: the latest)."""
+        with self._lock:
+            return self._current_locked(axis, t)
+
+    def _current_locked(self, axis: str, t: datetime | None) -> float:
+        changes = self._changes[axis]
+        if t is None:
+            return changes[-1][1]
+        for since, current_a in reversed(changes):
+            if since <= t:
+                return current_a
+        return changes[0][1]
+
+    def currents_a(self, t: datetime | None = None) -> dict[str, float]:
+        """The noise-free currents of all axes in A at ``t`` (default: the latest)."""
+        with self._lock:
+            return {a: self._current_locked(a, t) for a in AXES}
 
     def sample_current_a(self, axis: str) -> float:
-        """The current in coil ``axis`` in A with current noise (what an ammeter sees)."""
+        """The latest current in coil ``axis`` in A with current noise (what an ammeter sees)."""
         with self._lock:
-            return self._currents_a[axis] + self.current_noise_a * self._rng_ammeter[axis].normal()
+            noise = self.current_noise_a * self._rng_ammeter[axis].normal()
+            return self._current_locked(axis, None) + noise
 
     # -- fields ---------------------------------------------------------------
     def ambient_nt(self, t: datetime) -> np.ndarray:
@@ -142,21 +170,17 @@ class World:
             + self.disturbance_nt
         )
 
-    def coil_field_nt(self, currents_a: Mapping[str, float] | None = None) -> np.ndarray:
-        """Field vector of the coils in nT for ``currents_a`` (default: the present currents)."""
-        with self._lock:
-            currents = dict(self._currents_a) if currents_a is None else currents_a
-        return self._coil_field(currents)
-
-    def _coil_field(self, currents_a: Mapping[str, float]) -> np.ndarray:
+    def coil_field_nt(self, currents_a: Mapping[str, float]) -> np.ndarray:
+        """Field vector of the coils in nT for ``currents_a`` (A per axis, missing = 0)."""
         field = np.zeros(3)
         for a in AXES:
             field += self.constants_nt_per_a[a] * currents_a.get(a, 0.0) * self.directions[a]
         return field
 
     def total_field_nt(self, t: datetime, currents_a: Mapping[str, float] | None = None) -> float:
-        """Noise-free total field |B_E(t) + coil field| in nT."""
-        return float(np.linalg.norm(self.ambient_nt(t) + self.coil_field_nt(currents_a)))
+        """Noise-free total field |B_E(t) + coil field| in nT (default: the currents at ``t``)."""
+        currents = self.currents_a(t) if currents_a is None else currents_a
+        return float(np.linalg.norm(self.ambient_nt(t) + self.coil_field_nt(currents)))
 
     def axis_angle_deg(self, a: str, b: str) -> float:
         """True angle between coil axes ``a`` and ``b`` in degrees."""
@@ -177,8 +201,8 @@ class World:
                 )
             self._walk_time = t if self._walk_time is None else max(t, self._walk_time)
             ripple = self.current_noise_a * self._rng_magnetometer.normal(size=3)
-            currents = {a: self._currents_a[a] + r for a, r in zip(AXES, ripple)}
-            total = float(np.linalg.norm(self._ambient_locked(t) + self._coil_field(currents)))
+            currents = {a: self._current_locked(a, t) + r for a, r in zip(AXES, ripple)}
+            total = float(np.linalg.norm(self._ambient_locked(t) + self.coil_field_nt(currents)))
             noise, quality = self.noise_nt, 99
             if self.gradient_nt_per_m > GRADIENT_TOLERANCE_NT_PER_M:
                 noise, quality = 10 * self.noise_nt, 40

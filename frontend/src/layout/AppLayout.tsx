@@ -1,0 +1,40 @@
+import { useQuery, useQueryClient } from "@tanstack/react-query";
+import { NavLink, Outlet } from "react-router-dom";
+
+import { meQuery } from "../auth/queries";
+import { clearToken } from "../auth/session";
+
+export function AppLayout() {
+  const queryClient = useQueryClient();
+  const me = useQuery(meQuery());
+
+  function logOut() {
+    clearToken();
+    queryClient.clear();
+  }
+
+  return (
+    <>
+      <header className="topbar">
+        <span className="brand">Gausslab</span>
+        <nav aria-label="Main">
+          <NavLink to="/coil-systems">Coil systems</NavLink>
+          <NavLink to="/runs">Runs</NavLink>
+        </nav>
+        <span className="user">
+          {me.data && (
+            <span className="muted">
+              {me.data.email} ({me.data.role})
+            </span>
+          )}
+          <button type="button" className="secondary" onClick={logOut}>
+            Log out
+          </button>
+        </span>
+      </header>
+      <main>
+        <Outlet />
+      </main>
+    </>
+  );
+}

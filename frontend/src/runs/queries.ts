@@ -1,0 +1,77 @@
+import { mutationOptions, queryOptions, type QueryClient } from "@tanstack/react-query";
+
+import { api, type Schemas } from "../api/client";
+import { unwrap } from "../api/errors";
+import { isSettled } from "./states";
+import { appendSamples, emptyTimeRecord, type TimeRecord } from "./timeRecord";
+
+export const POLL_MS = 1000;
+export const SAMPLE_PAGE = 5000;
+
+const PLOTTED_CHANNELS = ["field_nt", "current_a"];
+
+export const runKeys = {
+  all: ["runs"] as const,
+  list: (limit: number, offset: number) => ["runs", "list", { limit, offset }] as const,
+  detail: (id: number) => ["runs", "detail", id] as const,
+  samples: (id: number) => ["runs", "detail", id, "samples"] as const,
+};
+
+export const runListQuery = (limit = 50, offset = 0) =>
+  queryOptions({
+    queryKey: runKeys.list(limit, offset),
+    queryFn: async ({ signal }) =>
+      unwrap(await api.GET("/api/v1/runs", { params: { query: { limit, offset } }, signal })),
+    // keep the list current while any run on the page is still going
+    refetchInterval: (query) =>
+      query.state.data?.items.some((run) => !isSettled(run.state)) ? 2 * POLL_MS : false,
+  });
+
+/** A run, polled about once a second until it settles. */
+export const runQuery = (id: number) =>
+  queryOptions({
+    queryKey: runKeys.detail(id),
+    queryFn: async ({ signal }) =>
+      unwrap(await api.GET("/api/v1/runs/{run_id}", { params: { path: { run_id: id } }, signal })),
+    refetchInterval: (query) => (isSettled(query.state.data?.state) ? false : POLL_MS),
+  });
+
+/**
+ * A run's time record, fetched incrementally: each fetch asks only for the samples after
+ * the ones already held (after_id) and appends them, draining the backlog page by page.
+ * `live` keeps polling; the caller turns it off once the run has settled (after one last
+ * fetch, so that the tail of the record is not missed).
+ */
+export const runSamplesQuery = (queryClient: QueryClient, id: number, live: boolean) =>
+  queryOptions({
+    queryKey: runKeys.samples(id),
+    queryFn: async ({ signal }): Promise<TimeRecord> => {
+      let record = queryClient.getQueryData<TimeRecord>(runKeys.samples(id)) ?? emptyTimeRecord;
+      for (;;) {
+        const page = unwrap(
+          await api.GET("/api/v1/runs/{run_id}/samples", {
+            params: {
+              path: { run_id: id },
+              // the plotted channels only (quality readings are a third of the record)
+              query: { after_id: record.nextAfterId, limit: SAMPLE_PAGE, channel: PLOTTED_CHANNELS },
+            },
+            signal,
+          }),
+        );
+        record = appendSamples(record, page.items, page.next_after_id);
+        if (page.items.length < SAMPLE_PAGE) return record;
+      }
+    },
+    refetchInterval: live ? POLL_MS : false,
+    // the record only grows; comparing 10^4 points deeply on every poll is wasted work
+    structuralSharing: false,
+    staleTime: live ? 0 : Infinity,
+  });
+
+export type CoilConstantRunCreate = Schemas["CoilConstantRunCreate"];
+
+export const startRunMutation = () =>
+  mutationOptions({
+    mutationFn: async (body: CoilConstantRunCreate) =>
+      unwrap(await api.POST("/api/v1/runs", { body })),
+  });

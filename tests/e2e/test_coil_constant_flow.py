@@ -1,0 +1,112 @@
+"""End to end in a real browser: start a coil-constant run on the virtual lab, watch it,
+read the result, issue the certificate and check the downloaded PDF."""
+
+import re
+import time
+
+from playwright.sync_api import Page, expect
+from pypdf import PdfReader
+
+from gausslab.seed import DEMO_COIL_SYSTEM
+
+EXPECTED_CONSTANT_NT_PER_A = 46498.0  # axis X of the virtual lab (PTB-like Braunbek coil)
+RESULT = re.compile(
+    r"Coil constant: (?P<value>[\d.]+) nT/A, s/√n = (?P<u>[\d.]+) nT/A, "
+    r"U \(k=2\) = (?P<U>[\d.]+) nT/A, n = (?P<n>\d+)"
+)
+
+
+def open_demo_coil_system(page: Page) -> None:
+    page.goto("/coil-systems")
+    page.get_by_role("link", name=DEMO_COIL_SYSTEM).click()
+    expect(page.get_by_role("heading", name=DEMO_COIL_SYSTEM, level=1)).to_be_visible()
+
+
+def start_run(page: Page, *, axis: str, current_a: str, repetitions: str) -> None:
+    page.get_by_label("Axis").select_option(axis)
+    page.get_by_label("Current (A)").fill(current_a)
+    page.get_by_label("Repetitions").fill(repetitions)
+    page.get_by_role("button", name="Start run").click()
+
+
+def plotted_points(page: Page) -> list[int]:
+    """Points per trace that plotly holds for the time record (field, current)."""
+    plot = page.get_by_role("figure", name="Time record").get_by_role(
+        "group", name="Total field in nT and coil current in A against UTC time"
+    )
+    return plot.evaluate("el => (el.data || []).map(trace => trace.x.length)")
+
+
+def test_coil_constant_run_live_result_and_certificate(page: Page):
+    open_demo_coil_system(page)
+    expect(page.get_by_text("Maximum current of axis X: 1.2 A")).to_be_visible()
+    start_run(page, axis="X", current_a="0.95", repetitions="20")
+    expect(page).to_have_url(re.compile(r"/runs/\d+$"))
+    expect(page.get_by_role("heading", name=re.compile(r"Run \d+: coil constant, axis X"))).to_be_visible()
+
+    # Watch it live: the progress bar and the time record must move while it runs.
+    progress = page.get_by_role("progressbar", name="Run progress")
+    readings = page.get_by_role("figure", name="Time record").get_by_text(
+        re.compile(r"\d+ field readings")
+    )
+    result = page.get_by_text(re.compile(r"^Coil constant: "))
+    progress_seen: set[int] = set()
+    readings_seen: set[int] = set()
+    deadline = time.monotonic() + 90
+    while not result.is_visible():
+        assert time.monotonic() < deadline, (
+            f"no result after 90 s; progress seen {sorted(progress_seen)}, "
+            f"readings seen {sorted(readings_seen)}"
+        )
+        failed = page.get_by_role("alert")
+        assert not failed.is_visible(), f"the run did not succeed: {failed.inner_text()}"
+        progress_seen.add(int(progress.get_attribute("aria-valuenow")))
+        readings_seen.add(int(readings.inner_text().split()[0]))
+        page.wait_for_timeout(250)
+    expect(progress).to_have_attribute("aria-valuenow", "100")
+    assert len(progress_seen - {0, 100}) >= 1, f"progress never moved: {sorted(progress_seen)}"
+    assert len(readings_seen - {0}) >= 2, f"the live plot did not grow: {sorted(readings_seen)}"
+    field_points, current_points = plotted_points(page)
+    assert field_points >= max(readings_seen) > 0 and current_points > 0
+
+    match = RESULT.search(result.inner_text())
+    constant = float(match["value"])
+    assert abs(constant - EXPECTED_CONSTANT_NT_PER_A) / EXPECTED_CONSTANT_NT_PER_A < 0.005
+    assert int(match["n"]) == 20
+    assert 0 < float(match["u"]) < float(match["U"])
+    expect(page.get_by_role("figure", name="Per-repetition coil constant")).to_be_visible()
+
+    # Certificate: issue, then download the PDF through the app (bearer header, blob URL).
+    page.get_by_role("button", name="Issue certificate").click()
+    download_button = page.get_by_role("button", name="Download certificate PDF")
+    expect(download_button).to_be_visible()
+    certificate = page.get_by_role("region", name="Certificate")
+    number = certificate.get_by_role("definition").first.inner_text().strip()
+    assert number
+    with page.expect_download() as download_info:
+        download_button.click()
+    download = download_info.value
+    assert download.suggested_filename == f"{number}.pdf"
+    text = "\n".join(p.extract_text() for p in PdfReader(download.path()).pages)
+    assert number in text
+    assert f"{constant:.2f}" in text
+    assert "k = 2" in text
+
+
+def test_current_above_the_axis_maximum_shows_the_servers_message(page: Page):
+    open_demo_coil_system(page)
+    start_run(page, axis="X", current_a="5", repetitions="20")
+    expect(page.get_by_role("alert")).to_contain_text(
+        "current_a: 5.0 A is above the maximum current of axis X (1.2 A)"
+    )
+    expect(page).to_have_url(re.compile(r"/coil-systems/\d+$"))
+
+
+def test_wrong_password_is_refused_with_the_servers_message(anonymous_page: Page, demo_credentials):
+    page = anonymous_page
+    page.goto("/runs")  # not logged in: the login page
+    expect(page).to_have_url(re.compile(r"/login$"))
+    page.get_by_label("Email").fill(demo_credentials[0])
+    page.get_by_label("Password").fill("not-the-password")
+    page.get_by_role("button", name="Log in").click()
+    expect(page.get_by_role("alert")).to_contain_text("incorrect email or password")
