@@ -10,6 +10,7 @@ from sqlalchemy import text
 from gausslab import __version__
 from gausslab.audit.router import router as audit_router
 from gausslab.auth.router import router as auth_router
+from gausslab.calculate.router import router as calculate_router
 from gausslab.certificates.router import router as certificates_router
 from gausslab.deps import SessionDep
 from gausslab.errors import NotFound, document_errors, install_error_handlers
@@ -29,14 +30,6 @@ def _health_router() -> APIRouter:
         return {"status": "ok", "database": "ok", "version": __version__}
 
     return router
-
-
-def _calculators() -> list[APIRouter]:
-    try:
-        from gausslab.calculate.router import router
-    except ImportError:  # the calculators land with the science core
-        return []
-    return [router]
 
 
 def _serve_frontend(app: FastAPI, dist: Path) -> None:
@@ -68,7 +61,7 @@ def create_app() -> FastAPI:
     install_error_handlers(app)
     document_errors(app)
     for router in [_health_router(), auth_router, lab_router, runs_router, certificates_router,
-                   audit_router, *_calculators()]:
+                   audit_router, calculate_router]:
         app.include_router(router, prefix=API_PREFIX)
     _serve_frontend(app, settings.frontend_dist)
     return app

@@ -9,20 +9,15 @@ from sqlalchemy.orm import Session
 
 from gausslab.auth import service as auth_service
 from gausslab.auth.models import Role, User
-from gausslab.db import session_factory
+from gausslab.db import session_scope
 
 oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token")
 
 
 def get_session() -> Iterator[Session]:
     """One session per request, committed once at the request boundary."""
-    with session_factory()() as session:
-        try:
-            yield session
-            session.commit()
-        except BaseException:
-            session.rollback()
-            raise
+    with session_scope() as session:
+        yield session
 
 
 SessionDep = Annotated[Session, Depends(get_session)]

@@ -1,5 +1,6 @@
 """Domain errors and the one JSON error shape of the API: ``{"detail": str, "errors"?: [...]}``."""
 
+import math
 from typing import Any
 
 from fastapi import FastAPI, Request, status
@@ -28,6 +29,17 @@ class Invalid(ValueError):
     """The request is well-formed but cannot be carried out as asked (422)."""
 
 
+def _json_safe(value: Any) -> Any:
+    """Echoed input may hold NaN or ±inf, which JSON cannot carry: say them as text."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
 def _location(loc: tuple) -> str:
     return ".".join(str(part) for part in loc if part != "body") or "request"
 
@@ -45,7 +57,7 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def validation(_: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = jsonable_encoder(exc.errors(), custom_encoder={Exception: str})
+        errors = _json_safe(jsonable_encoder(exc.errors(), custom_encoder={Exception: str}))
         message = "; ".join(f"{_location(e['loc'])}: {e['msg']}" for e in errors)
         return JSONResponse(
             {"detail": message, "errors": errors},

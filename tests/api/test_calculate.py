@@ -118,8 +118,6 @@ def test_bad_input_is_a_422_that_says_what_is_wrong(client, auth_headers, path, 
     assert message in response.json()["detail"]
 
 
-@pytest.mark.xfail(strict=True, reason="gausslab.errors' validation handler echoes the NaN input "
-                   "into the JSON error body and fails to encode it (500); see the report")
 def test_nan_in_json_is_refused(client, auth_headers):
     raw = ('{"ambient_nt": NaN, "readings": [{"current_a": 0.95, "field_nt": 77650}, '
            '{"current_a": -0.95, "field_nt": 52020}]}')

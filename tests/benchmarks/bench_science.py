@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import platform
 import resource
@@ -49,12 +50,15 @@ def coil_model():
 
 
 def best_of(fn, repeats):
-    times, result = [], None
+    """Best wall time of ``repeats`` calls, the process CPU time of that call, the result."""
+    best, cpu, result = math.inf, math.nan, None
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         result = fn()
-        times.append(time.perf_counter() - t)
-    return min(times), result
+        wall = time.perf_counter() - t
+        if wall < best:
+            best, cpu = wall, time.process_time() - c
+    return best, cpu, result
 
 
 def first_call_seconds(cache_dir: str | None) -> float:
@@ -155,9 +159,10 @@ def main() -> None:
 
     ortho = orthogonality_model()
     mc.run(model=ortho, trials=200_000, seed=0)  # warm
-    t_ortho, res = best_of(lambda: mc.run(model=ortho, trials=1_000_000, seed=1), args.repeats)
+    t_ortho, cpu, res = best_of(lambda: mc.run(model=ortho, trials=1_000_000, seed=1), args.repeats)
     rows.append(("orthogonality MC, 10^6 trials (18 inputs, sample + solve)", f"{t_ortho:.3f} s",
-                 f"target <= 0.5 s; failed {res.failed}; u = {res.standard_uncertainty:.2e} deg"))
+                 (f"target <= 0.5 s; CPU {cpu:.2f} s; failed {res.failed}; "
+                 f"u = {res.standard_uncertainty:.2e} deg")))
 
     single, multi = scipy_loop_seconds_per_trial(args.scipy_trials)
     rows.append((f"scipy least_squares per trial (LM, {args.scipy_trials} trials)", f"{1e3 * single:.3f} ms",
@@ -167,9 +172,9 @@ def main() -> None:
 
     coil = coil_model()
     mc.run(model=coil, trials=100_000, seed=0)
-    t_coil, res = best_of(lambda: mc.run(model=coil, trials=1_000_000, seed=2), args.repeats)
+    t_coil, cpu, res = best_of(lambda: mc.run(model=coil, trials=1_000_000, seed=2), args.repeats)
     rows.append(("coil-constant MC, 10^6 trials (7 inputs)", f"{t_coil:.3f} s",
-                 f"target <= 0.2 s; u = {res.standard_uncertainty:.3f} nT/A"))
+                 f"target <= 0.2 s; CPU {cpu:.2f} s; u = {res.standard_uncertainty:.3f} nT/A"))
 
     for name, model in (("coil constant", coil), ("orthogonality", ortho)):
         t = time.perf_counter()

@@ -11,8 +11,8 @@ from gausslab.seed import DEMO_COIL_SYSTEM
 
 EXPECTED_CONSTANT_NT_PER_A = 46498.0  # axis X of the virtual lab (PTB-like Braunbek coil)
 RESULT = re.compile(
-    r"Coil constant: (?P<value>[\d.]+) nT/A, s/√n = (?P<u>[\d.]+) nT/A, "
-    r"U \(k=2\) = (?P<U>[\d.]+) nT/A, n = (?P<n>\d+)"
+    r"Coil constant: (?P<value>[\d.]+) nT/A, u = (?P<u>[\d.]+) nT/A, "
+    r"U \(k=(?P<k>[\d.]+)\) = (?P<U>[\d.]+) nT/A, n = (?P<n>\d+)"
 )
 
 
@@ -74,6 +74,9 @@ def test_coil_constant_run_live_result_and_certificate(page: Page):
     assert abs(constant - EXPECTED_CONSTANT_NT_PER_A) / EXPECTED_CONSTANT_NT_PER_A < 0.005
     assert int(match["n"]) == 20
     assert 0 < float(match["u"]) < float(match["U"])
+    # 20 repetitions give at most 19 degrees of freedom: k from the t-distribution, >= 2.14.
+    k = match["k"]
+    assert float(k) >= 2.14
     expect(page.get_by_role("figure", name="Per-repetition coil constant")).to_be_visible()
 
     # Certificate: issue, then download the PDF through the app (bearer header, blob URL).
@@ -90,7 +93,7 @@ def test_coil_constant_run_live_result_and_certificate(page: Page):
     text = "\n".join(p.extract_text() for p in PdfReader(download.path()).pages)
     assert number in text
     assert f"{constant:.2f}" in text
-    assert "k = 2" in text
+    assert f"k = {k}" in text and "t-distribution" in text
 
 
 def test_current_above_the_axis_maximum_shows_the_servers_message(page: Page):

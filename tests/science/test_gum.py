@@ -149,3 +149,14 @@ def test_input_and_model_validation():
         MeasurementModel("y", "", tuple(Input.normal(n, 1, standard_uncertainty=1) for n in "abc"),
                          lambda v: v["a"],
                          correlation=np.array([[1, 0.9, -0.9], [0.9, 1, 0.9], [-0.9, 0.9, 1]]))
+
+
+@pytest.mark.parametrize(("dof", "k", "basis"), [
+    (math.inf, 2.0, "normal"), (50, 2.0, "normal"),
+    (49, 2.05, "t-distribution"), (19, 2.14, "t-distribution"), (5, 2.65, "t-distribution"),
+])
+def test_certificate_coverage_factor(dof, k, basis):
+    from gausslab.science.gum import certificate_coverage_factor
+
+    stated = certificate_coverage_factor(degrees_of_freedom=dof)
+    assert stated.k == k and basis in stated.basis

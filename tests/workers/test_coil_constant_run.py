@@ -65,7 +65,10 @@ def test_run_is_acquired_solved_and_certified(client, auth_headers, demo_system,
     assert result["unit"] == "nT/A" and result["details"]["n"] == 6
     # The virtual lab's true constant, recovered to its noise (0.05 nT on ~50 µT).
     assert result["value"] == pytest.approx(TRUE_CONSTANTS_NT_PER_A["X"], rel=2e-5)
-    assert result["expanded_uncertainty"] == pytest.approx(2 * result["standard_uncertainty"])
+    # Six repetitions are few: k comes from the t-distribution (ν ≤ 5 gives k ≥ 2.65).
+    k = result["coverage_factor"]
+    assert k >= 2.65 and "t-distribution" in result["details"]["coverage"]
+    assert result["expanded_uncertainty"] == pytest.approx(k * result["standard_uncertainty"])
     assert 0 < result["standard_uncertainty"] < 1.0
 
     # The coils are left de-energised.
@@ -80,7 +83,7 @@ def test_run_is_acquired_solved_and_certified(client, auth_headers, demo_system,
     pdf = client.get(f"/api/v1/certificates/{certificate['id']}/pdf", headers=auth_headers)
     assert pdf.headers["content-type"] == "application/pdf"
     text = "".join(page.extract_text() for page in PdfReader(io.BytesIO(pdf.content)).pages)
-    assert certificate["number"] in text and "k = 2" in text
+    assert certificate["number"] in text and f"k = {k:.2f}" in text
     assert f"{result['value']:.2f}" in text
 
 

@@ -46,10 +46,10 @@ def _content(run: Run, number: str, issued_by: User, issued_at) -> CertificateCo
         coverage_factor=result.coverage_factor,
         expanded_uncertainty=result.expanded_uncertainty,
         uncertainty_statement=(
-            "The expanded uncertainty U = k·u with k = 2 corresponds to a coverage probability "
-            "of approximately 95 %. It contains the type A component only "
-            "(standard deviation of the mean of the repetitions); type B contributions "
-            "are not yet included."
+            f"The expanded uncertainty is U = k·u with {details['coverage']}. It contains "
+            "the type A component only (the standard deviation of the mean of the "
+            f"repetitions, with an effective number of repetitions of {details['n_effective']:.1f} "
+            "allowing for their correlation in time); type B contributions are not included."
         ),
         rows=[
             ["Current", f"±{run.parameters['current_a']} A"],

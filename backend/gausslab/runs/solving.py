@@ -12,10 +12,10 @@ from gausslab.db import utcnow
 from gausslab.runs.models import Result, Run, RunState, Sample
 from gausslab.runs.service import transition
 from gausslab.science.coil_constant import solve_coil_constant_sequence
+from gausslab.science.gum import certificate_coverage_factor
 from gausslab.science.timerecords import segment_by_schedule, step_statistics
 
 log = logging.getLogger(__name__)
-COVERAGE_FACTOR = 2.0
 
 
 def _channel(session: Session, run_id: int, channel: str, t0: datetime):
@@ -55,21 +55,27 @@ def solve_coil_constant(session: Session, run: Run) -> Result:
         step_time_s=field.mid_time_s[measured],
         drift_limit_nt=run.parameters.get("drift_limit_nt"),
     )
-    u = solved.std_error_nt_per_a
+    # Repetitions that drift in time are not independent: u = s/sqrt(n_eff).
+    u = solved.std_error_effective_nt_per_a
+    coverage = certificate_coverage_factor(degrees_of_freedom=solved.degrees_of_freedom)
     return Result(
         run=run,
         quantity="coil constant",
         unit="nT/A",
         value=solved.constant_nt_per_a,
         standard_uncertainty=u,
-        coverage_factor=COVERAGE_FACTOR,
-        expanded_uncertainty=COVERAGE_FACTOR * u,
+        coverage_factor=coverage.k,
+        expanded_uncertainty=coverage.k * u,
         details={
-            "method": "closed form per repetition (thesis eq. 20); type A: s/sqrt(n)",
+            "method": "closed form per repetition (thesis eq. 20); type A only: s/sqrt(n_eff)",
+            "coverage": coverage.basis,
             "n": solved.n,
             "n_effective": solved.n_effective,
+            "lag1_autocorrelation": solved.lag1_autocorrelation,
+            "degrees_of_freedom": solved.degrees_of_freedom,
             "std_dev_nt_per_a": solved.std_dev_nt_per_a,
-            "std_error_nt_per_a": u,
+            "std_error_nt_per_a": solved.std_error_nt_per_a,
+            "std_error_effective_nt_per_a": u,
             "per_repetition_nt_per_a": [
                 None if not np.isfinite(v) else float(v) for v in solved.per_repetition_nt_per_a
             ],

@@ -155,8 +155,10 @@ def effective_sample_size(*, values) -> tuple[float, float]:
     """Effective number of independent observations of a time-ordered series.
 
     Models the series as AR(1): Var(mean) = s^2/n * (1 + r1)/(1 - r1), hence
-    n_eff = n*(1 - r1)/(1 + r1), with r1 the lag-1 sample autocorrelation.  Negative
-    r1 is not credited (n_eff = n); fewer than 3 values give n_eff = n.
+    n_eff = n*(1 - r1)/(1 + r1), with r1 the lag-1 sample autocorrelation corrected
+    for its first-order bias, r1 + (1 + 3*r1)/n (Marriott & Pope 1954; the raw
+    estimate is low by that much for short series and would overstate n_eff).
+    Negative r1 is not credited (n_eff = n); fewer than 3 values give n_eff = n.
 
     Parameters
     ----------
@@ -166,7 +168,7 @@ def effective_sample_size(*, values) -> tuple[float, float]:
     Returns
     -------
     (n_eff, r1) : tuple of float
-        n_eff in [1, n]; r1 is NaN when not computed.
+        n_eff in [1, n]; r1 (bias-corrected) is NaN when not computed.
     """
     x = np.asarray(values, dtype=float)
     n = x.size
@@ -177,6 +179,7 @@ def effective_sample_size(*, values) -> tuple[float, float]:
     if denominator == 0.0:
         return float(n), 0.0
     r1 = float(d[:-1] @ d[1:]) / denominator
+    r1 = min(r1 + (1.0 + 3.0 * r1) / n, 0.99)
     if r1 <= 0:
         return float(n), r1
     return float(min(n, max(1.0, n * (1.0 - r1) / (1.0 + r1)))), r1
@@ -242,8 +245,8 @@ class CoilConstantResult:
 
     @property
     def degrees_of_freedom(self) -> float:
-        """nu = n_effective - 1 for the type A uncertainty of the mean."""
-        return self.n_effective - 1.0
+        """nu = n_effective - 1 for the type A uncertainty of the mean (at least 1)."""
+        return max(self.n_effective - 1.0, 1.0)
 
     def expanded_uncertainty_nt_per_a(self, k: float | None = 2.0, *,
                                       of: Literal["mean", "set"] = "mean",

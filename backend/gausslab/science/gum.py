@@ -99,6 +99,40 @@ def coverage_factor(*, p: float = 0.95, degrees_of_freedom: float = math.inf) ->
     return float(stats.t.ppf(q, degrees_of_freedom))
 
 
+#: coverage probability of k = 2 for a normal distribution
+P_K2 = 0.9545
+#: from this many effective degrees of freedom on, k = 2 is stated (t gives k <= 2.05)
+LARGE_DEGREES_OF_FREEDOM = 50
+
+
+@dataclass(frozen=True)
+class StatedCoverage:
+    """The coverage factor a certificate states, and the sentence that says which it is."""
+
+    k: float
+    basis: str
+
+
+def certificate_coverage_factor(*, degrees_of_freedom: float) -> StatedCoverage:
+    """k = 2 (p ≈ 95 %) when nu_eff is large, else k from the t-distribution for p = 95.45 %.
+
+    This is the EA-4/02 practice: with few effective degrees of freedom k = 2 would
+    cover less than it claims, so the larger t-factor is stated instead.
+    """
+    if degrees_of_freedom >= LARGE_DEGREES_OF_FREEDOM:
+        return StatedCoverage(2.0, f"k = 2 (normal distribution, coverage probability "
+                                   f"approximately 95 %; effective degrees of freedom "
+                                   f"{_dof_text(degrees_of_freedom)})")
+    k = round(coverage_factor(p=P_K2, degrees_of_freedom=degrees_of_freedom), 2)
+    return StatedCoverage(k, f"k = {k:.2f} from the t-distribution with "
+                             f"{_dof_text(degrees_of_freedom)} effective degrees of freedom, "
+                             "for a coverage probability of approximately 95 %")
+
+
+def _dof_text(degrees_of_freedom: float) -> str:
+    return "infinite" if math.isinf(degrees_of_freedom) else f"{degrees_of_freedom:.1f}"
+
+
 def welch_satterthwaite(*, contributions: np.ndarray, degrees_of_freedom: np.ndarray,
                         combined_standard_uncertainty: float | None = None) -> float:
     """Effective degrees of freedom nu_eff = u_c^4 / sum(u_i^4/nu_i) (GUM G.4.1).

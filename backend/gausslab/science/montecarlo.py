@@ -72,6 +72,15 @@ def _pool() -> ThreadPoolExecutor:
     return _POOL
 
 
+def _forget_pool_in_child() -> None:
+    # threads do not survive fork (e.g. Celery prefork): a child builds its own pool
+    global _POOL
+    _POOL = None
+
+
+os.register_at_fork(after_in_child=_forget_pool_in_child)
+
+
 def sample_inputs(*, model: MeasurementModel, seed: int, block: int,
                   size: int) -> dict[str, np.ndarray]:
     """Draw ``size`` joint samples of the model's inputs for block ``block``.

@@ -481,6 +481,7 @@ def _kernel_serial(ia, ib, f, e, sa, sb, max_iter, tol, out_angles, out_rms, out
                      out_iter)
 
 
+#: Batches smaller than this run on the calling thread (thread start-up would dominate).
 PARALLEL_MIN_TRIALS = 5_000
 
 
@@ -518,8 +519,8 @@ def _solve_columns(*, current_a_a, current_b_a, field_nt, ambient_nt, constant_a
     iterations = np.empty(m, dtype=np.int32)
     kernel = _kernel_parallel if m >= PARALLEL_MIN_TRIALS else _kernel_serial
     kernel(as_rows(current_a_a), as_rows(current_b_a), f, as_trials(ambient_nt),
-                          as_trials(constant_a), as_trials(constant_b), max_iter, tol, angles,
-                          rms, status, iterations)
+           as_trials(constant_a), as_trials(constant_b), max_iter, tol, angles, rms, status,
+           iterations)
     deg = np.degrees(angles)
     return BatchResult(deg[0], deg[1], deg[2], rms, status, iterations)
 

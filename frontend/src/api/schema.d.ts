@@ -55,6 +55,86 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/calculate/coil-constant": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Coil Constant
+         * @description Coil constant from readings at two or more currents, with GUM budget and Monte Carlo.
+         */
+        post: operations["coil_constant_api_v1_calculate_coil_constant_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/calculate/homogeneity": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Homogeneity
+         * @description Homogeneous region of a standard coil system and the field variation over a sensor.
+         */
+        post: operations["homogeneity_api_v1_calculate_homogeneity_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/calculate/magnetometer": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Magnetometer
+         * @description Tri-axial magnetometer calibrated in a calibrated coil system (thesis eq. 33).
+         */
+        post: operations["magnetometer_api_v1_calculate_magnetometer_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/calculate/orthogonality": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Orthogonality
+         * @description Angle between two coil axes (corrected eq. 21), with GUM and Monte Carlo uncertainty.
+         */
+        post: operations["orthogonality_api_v1_calculate_orthogonality_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/certificates/{certificate_id}": {
         parameters: {
             query?: never;
@@ -284,6 +364,59 @@ export interface components {
             /** Username */
             username: string;
         };
+        /** BudgetResponse */
+        BudgetResponse: {
+            /** Combined Standard Uncertainty */
+            combined_standard_uncertainty: number;
+            /**
+             * Coverage Factor
+             * @description k for 95 % from the t-distribution with nu_eff
+             */
+            coverage_factor: number;
+            /**
+             * Effective Degrees Of Freedom
+             * @description null for infinite
+             */
+            effective_degrees_of_freedom: number | null;
+            /** Estimate */
+            estimate: number;
+            /** Expanded Uncertainty */
+            expanded_uncertainty: number;
+            /** Output */
+            output: string;
+            /** Rows */
+            rows: components["schemas"]["BudgetRowResponse"][];
+            /** Unit */
+            unit: string;
+        };
+        /** BudgetRowResponse */
+        BudgetRowResponse: {
+            /** Contribution */
+            contribution: number;
+            /**
+             * Degrees Of Freedom
+             * @description null for infinite
+             */
+            degrees_of_freedom: number | null;
+            /** Description */
+            description: string;
+            /** Distribution */
+            distribution: string;
+            /** Estimate */
+            estimate: number;
+            /** Quantity */
+            quantity: string;
+            /** Sensitivity */
+            sensitivity: number;
+            /** Share */
+            share: number;
+            /** Standard Uncertainty */
+            standard_uncertainty: number;
+            /** Uncertainty Type */
+            uncertainty_type: string;
+            /** Unit */
+            unit: string;
+        };
         /** CertificateRead */
         CertificateRead: {
             /** Id */
@@ -353,6 +486,28 @@ export interface components {
             resistance_ohm: number;
         };
         /**
+         * CoilConstantRequest
+         * @description Coil constant from readings at >= 2 distinct non-zero currents (eq. 20, or least
+         *     squares for more levels) and the ambient field of the zero-current step.
+         */
+        CoilConstantRequest: {
+            /** Ambient Nt */
+            ambient_nt: number;
+            monte_carlo?: components["schemas"]["MonteCarloRequest"] | null;
+            /** Readings */
+            readings: components["schemas"]["CoilReading"][];
+            uncertainty?: components["schemas"]["CoilConstantUncertainty"] | null;
+        };
+        /** CoilConstantResponse */
+        CoilConstantResponse: {
+            budget?: components["schemas"]["BudgetResponse"] | null;
+            /** Constant Nt Per A */
+            constant_nt_per_a: number;
+            monte_carlo?: components["schemas"]["MonteCarloResponse"] | null;
+            /** Standard Uncertainty Nt Per A */
+            standard_uncertainty_nt_per_a?: number | null;
+        };
+        /**
          * CoilConstantRunCreate
          * @description A coil-constant sequence (thesis Table 8): zero, +I, −I steps, repeated.
          */
@@ -398,6 +553,22 @@ export interface components {
              * @default 20
              */
             repetitions: number;
+        };
+        /** CoilConstantUncertainty */
+        CoilConstantUncertainty: {
+            /** Ambient Nt */
+            ambient_nt: number;
+            /** Current A */
+            current_a: number;
+            /** Field Nt */
+            field_nt: number;
+        };
+        /** CoilReading */
+        CoilReading: {
+            /** Current A */
+            current_a: number;
+            /** Field Nt */
+            field_nt: number;
         };
         /** CoilSystemCreate */
         CoilSystemCreate: {
@@ -450,6 +621,52 @@ export interface components {
                 [key: string]: unknown;
             }[] | null;
         };
+        /**
+         * HomogeneityRequest
+         * @description Field homogeneity of a standard coil system (thesis Tables 1-3).
+         */
+        HomogeneityRequest: {
+            /** Sensor Center M */
+            sensor_center_m?: number[];
+            /** Sensor Half Size M */
+            sensor_half_size_m?: number[] | null;
+            /**
+             * Size M
+             * @description Radius for circular systems, side for square ones.
+             */
+            size_m: number;
+            /**
+             * System
+             * @enum {string}
+             */
+            system: "helmholtz" | "square_helmholtz" | "maxwell" | "braunbek" | "lee_whiting" | "merritt_3" | "merritt_4" | "alldred_scollar" | "rubens";
+            /**
+             * Tolerance
+             * @default 0.0001
+             */
+            tolerance: number;
+            /**
+             * Turns
+             * @default 1
+             */
+            turns: number;
+        };
+        /** HomogeneityResponse */
+        HomogeneityResponse: {
+            /** Center Field Nt Per A */
+            center_field_nt_per_a: number;
+            /** Homogeneous Cube Half Side M */
+            homogeneous_cube_half_side_m: number;
+            /** Homogeneous Radius M */
+            homogeneous_radius_m: number;
+            /** Sensor Max Relative Deviation */
+            sensor_max_relative_deviation?: number | null;
+            /**
+             * Sensor U Relative
+             * @description rectangular, a/sqrt(3)
+             */
+            sensor_u_relative?: number | null;
+        };
         /** InstrumentBase */
         InstrumentBase: {
             /** Calibration Due */
@@ -480,6 +697,174 @@ export interface components {
             model: string;
             /** Serial */
             serial: string;
+        };
+        /** MagnetometerReading */
+        MagnetometerReading: {
+            /**
+             * Ambient Nt
+             * @description Remote scalar magnetometer, simultaneous.
+             */
+            ambient_nt: number;
+            /**
+             * Currents A
+             * @description Currents in the x, y, z coils.
+             */
+            currents_a: number[];
+            /**
+             * Reading Nt
+             * @description Outputs of sensor axes U, V, W.
+             */
+            reading_nt: number[];
+        };
+        /**
+         * MagnetometerRequest
+         * @description Tri-axial magnetometer in a calibrated coil system, no field nulling (thesis eq. 33).
+         *
+         *     Give the offsets from a shield measurement, or the ambient direction in the coil
+         *     frame to fit them.
+         */
+        MagnetometerRequest: {
+            /** Ambient Unit Vector */
+            ambient_unit_vector?: number[] | null;
+            /**
+             * Coil Angles Deg
+             * @description alpha_xy, alpha_xz, alpha_yz
+             */
+            coil_angles_deg: number[];
+            /** Coil Constants Nt Per A */
+            coil_constants_nt_per_a: number[];
+            /**
+             * Gradient Nt
+             * @default 0
+             */
+            gradient_nt: number;
+            /** Offset Nt */
+            offset_nt?: number[] | null;
+            /** Readings */
+            readings: components["schemas"]["MagnetometerReading"][];
+        };
+        /** MagnetometerResponse */
+        MagnetometerResponse: {
+            /**
+             * Axis Angles Deg
+             * @description (U,V), (U,W), (V,W)
+             */
+            axis_angles_deg: number[];
+            /** Axis Angles Standard Uncertainty Deg */
+            axis_angles_standard_uncertainty_deg: number[];
+            /** Degrees Of Freedom */
+            degrees_of_freedom: number;
+            /**
+             * Delta Deg
+             * @description Olsen non-orthogonality angles
+             */
+            delta_deg: number[];
+            /** Delta Standard Uncertainty Deg */
+            delta_standard_uncertainty_deg: number[];
+            /** Offset Fitted */
+            offset_fitted: boolean;
+            /** Offset Nt */
+            offset_nt: number[];
+            /** Residual Rms Nt */
+            residual_rms_nt: number[];
+            /** Sensitivity */
+            sensitivity: number[];
+        };
+        /**
+         * MonteCarloRequest
+         * @description Monte Carlo (JCGM 101) with a fixed number of trials.
+         */
+        MonteCarloRequest: {
+            /**
+             * Seed
+             * @description Omit to draw one; the seed used is returned.
+             */
+            seed?: number | null;
+            /**
+             * Trials
+             * @default 100000
+             */
+            trials: number;
+        };
+        /** MonteCarloResponse */
+        MonteCarloResponse: {
+            /**
+             * Failed Trials
+             * @description Trials whose model could not be evaluated (e.g. the solve did not converge); excluded from the statistics.
+             */
+            failed_trials: number;
+            /**
+             * Gum Validated
+             * @description JCGM 101 §8 check of y ± U(95 %) against interval_95, tolerance from 1 significant digit of u.
+             */
+            gum_validated: boolean;
+            /**
+             * Interval 95
+             * @description Probabilistically symmetric 95 % interval.
+             */
+            interval_95: number[];
+            /** Mean */
+            mean: number;
+            /** Seed */
+            seed: number;
+            /** Shortest Interval 95 */
+            shortest_interval_95: number[];
+            /** Standard Uncertainty */
+            standard_uncertainty: number;
+            /** Trials */
+            trials: number;
+        };
+        /** OrthogonalityReading */
+        OrthogonalityReading: {
+            /** Currents A */
+            currents_a: number[];
+            /** Field Nt */
+            field_nt: number;
+        };
+        /**
+         * OrthogonalityRequest
+         * @description Angle between coil axes A and B from >= 3 readings with both coils excited
+         *     (use all four polarity combinations), with the constants from the coil-constant
+         *     calibration and the ambient field of the zero steps.
+         */
+        OrthogonalityRequest: {
+            /** Ambient Nt */
+            ambient_nt: number;
+            /** Constants Nt Per A */
+            constants_nt_per_a: number[];
+            monte_carlo?: components["schemas"]["MonteCarloRequest"] | null;
+            /** Readings */
+            readings: components["schemas"]["OrthogonalityReading"][];
+            /** @description With field_nt > 0, a fit whose residual rms exceeds 5 x field_nt is refused (422). */
+            uncertainty?: components["schemas"]["OrthogonalityUncertainty"] | null;
+        };
+        /** OrthogonalityResponse */
+        OrthogonalityResponse: {
+            /** Ambient Azimuth Deg */
+            ambient_azimuth_deg: number;
+            /**
+             * Ambient Elevation Deg
+             * @description |delta|: the sign cannot be determined
+             */
+            ambient_elevation_deg: number;
+            /** Angle Deg */
+            angle_deg: number;
+            monte_carlo?: components["schemas"]["MonteCarloResponse"] | null;
+            /** Residual Rms Nt */
+            residual_rms_nt: number;
+            /** Standard Uncertainty Deg */
+            standard_uncertainty_deg?: number | null;
+        };
+        /** OrthogonalityUncertainty */
+        OrthogonalityUncertainty: {
+            /** Ambient Nt */
+            ambient_nt: number;
+            /** Constants Nt Per A */
+            constants_nt_per_a: number[];
+            /** Current A */
+            current_a: number;
+            /** Field Nt */
+            field_nt: number;
         };
         /** Page[AuditEventRead] */
         Page_AuditEventRead_: {
@@ -768,6 +1153,210 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["Token"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    coil_constant_api_v1_calculate_coil_constant_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["CoilConstantRequest"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CoilConstantResponse"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    homogeneity_api_v1_calculate_homogeneity_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["HomogeneityRequest"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HomogeneityResponse"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    magnetometer_api_v1_calculate_magnetometer_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["MagnetometerRequest"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["MagnetometerResponse"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    orthogonality_api_v1_calculate_orthogonality_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["OrthogonalityRequest"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["OrthogonalityResponse"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
                 };
             };
             /** @description Invalid input */

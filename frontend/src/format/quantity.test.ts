@@ -37,9 +37,9 @@ describe("formatResult", () => {
     details: { n: 20 },
   };
 
-  it("shows value, s/√n, U and n with units, rounded to the uncertainty", () => {
+  it("shows value, u, U and n with units, rounded to the uncertainty", () => {
     expect(formatResult(result)).toBe(
-      "Coil constant: 46498.16 nT/A, s/√n = 0.12 nT/A, U (k=2) = 0.24 nT/A, n = 20",
+      "Coil constant: 46498.16 nT/A, u = 0.12 nT/A, U (k=2) = 0.24 nT/A, n = 20",
     );
   });
 
@@ -49,7 +49,7 @@ describe("formatResult", () => {
 
   it("leaves n out when the details do not carry it", () => {
     expect(formatResult({ ...result, details: {} })).toBe(
-      "Coil constant: 46498.16 nT/A, s/√n = 0.12 nT/A, U (k=2) = 0.24 nT/A",
+      "Coil constant: 46498.16 nT/A, u = 0.12 nT/A, U (k=2) = 0.24 nT/A",
     );
   });
 });

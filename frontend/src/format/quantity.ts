@@ -31,13 +31,13 @@ export interface MeasurementResult {
   details: { [key: string]: unknown };
 }
 
-/** "Coil constant: 46498.16 nT/A, s/√n = 0.12 nT/A, U (k=2) = 0.24 nT/A, n = 20". */
+/** "Coil constant: 46498.16 nT/A, u = 0.12 nT/A, U (k=2) = 0.24 nT/A, n = 20". */
 export function formatResult(result: MeasurementResult): string {
   const decimals = decimalsFor(result.standard_uncertainty);
   const quantity = result.quantity.charAt(0).toUpperCase() + result.quantity.slice(1);
   const parts = [
     `${quantity}: ${formatQuantity(result.value, result.unit, decimals)}`,
-    `s/√n = ${formatQuantity(result.standard_uncertainty, result.unit, decimals)}`,
+    `u = ${formatQuantity(result.standard_uncertainty, result.unit, decimals)}`,
     `U (k=${formatPlain(result.coverage_factor, 2)}) = ${formatQuantity(
       result.expanded_uncertainty,
       result.unit,

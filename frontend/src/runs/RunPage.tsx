@@ -121,11 +121,13 @@ function ResultNotes({ result }: { result: NonNullable<Run["result"]> }) {
   const excluded = Array.isArray(d["excluded"]) ? (d["excluded"] as [number, string][]) : [];
   const sd = typeof d["std_dev_nt_per_a"] === "number" ? d["std_dev_nt_per_a"] : null;
   const method = typeof d["method"] === "string" ? d["method"] : null;
+  const coverage = typeof d["coverage"] === "string" ? d["coverage"] : null;
   return (
     <>
       <p className="muted">
         {sd !== null && <>Standard deviation of the repetitions s = {sd.toFixed(3)} nT/A. </>}
         {method && <>Method: {method}. </>}
+        {coverage && <>Coverage: {coverage}. </>}
         Solved {formatUtc(result.created_at)}, software {result.software_version}.
       </p>
       {excluded.length > 0 && (
