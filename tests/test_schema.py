@@ -26,7 +26,7 @@ def test_migrations_run_on_sqlite(tmp_path):
     done = subprocess.run(
         [sys.executable, "-m", "gausslab.cli", "migrate"],
         env={"GAUSSLAB_MODE": "demo", "GAUSSLAB_DATABASE_URL": url, "PATH": ""},
-        capture_output=True, text=True,
+        capture_output=True, text=True, check=False,
     )
     assert done.returncode == 0, done.stderr
 

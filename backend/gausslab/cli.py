@@ -60,9 +60,8 @@ def _worker(args: argparse.Namespace) -> None:
 
 
 def _sim(args: argparse.Namespace) -> None:
-    from gausslab.sim.lab import run_sim
-
     from gausslab.settings import get_settings
+    from gausslab.sim.lab import run_sim
 
     descriptor = args.descriptor or get_settings().station_file
     run_sim(descriptor, acceleration=args.acceleration, seed=args.seed)

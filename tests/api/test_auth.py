@@ -53,7 +53,7 @@ def test_cli_user_create_reads_password_from_stdin(client, database):
     email = "cli-user@lab.example"
     done = subprocess.run(
         [sys.executable, "-m", "gausslab.cli", "user", "create", email, "--role", "signer"],
-        input="correct horse battery\n", text=True, capture_output=True,
+        input="correct horse battery\n", text=True, capture_output=True, check=False,
     )
     assert done.returncode == 0, done.stderr
     assert client.post(
@@ -61,7 +61,7 @@ def test_cli_user_create_reads_password_from_stdin(client, database):
     ).status_code == 200
     again = subprocess.run(
         [sys.executable, "-m", "gausslab.cli", "user", "create", email, "--role", "signer"],
-        input="correct horse battery\n", text=True, capture_output=True,
+        input="correct horse battery\n", text=True, capture_output=True, check=False,
     )
     assert again.returncode != 0 and "already exists" in again.stderr
 

@@ -19,6 +19,7 @@ import platform
 import time
 
 import numpy as np
+
 from gausslab.science import timerecords as tr
 
 try:  # written concurrently by another engineer; benchmark it when present

@@ -113,3 +113,13 @@ def test_wrong_password_is_refused_with_the_servers_message(anonymous_page: Page
     page.get_by_label("Password").fill("not-the-password")
     page.get_by_role("button", name="Log in").click()
     expect(page.get_by_role("alert")).to_contain_text("incorrect email or password")
+
+
+def test_abort_from_the_run_page(page: Page):
+    open_demo_coil_system(page)
+    start_run(page, axis="Y", current_a="0.9", repetitions="50")
+    expect(page).to_have_url(re.compile(r"/runs/\d+$"))
+    page.get_by_role("button", name="Abort run").click()
+    expect(page.get_by_role("alert")).to_contain_text("Run aborted.", timeout=30_000)
+    expect(page.get_by_role("alert")).to_contain_text("The data recorded so far is kept")
+    expect(page.get_by_role("button", name="Abort run")).to_have_count(0)

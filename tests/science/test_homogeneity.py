@@ -3,9 +3,10 @@
 import magpylib as magpy
 import numpy as np
 import pytest
-from gausslab.science import homogeneity as hg
 from numpy.testing import assert_allclose
 from scipy.constants import mu_0
+
+from gausslab.science import homogeneity as hg
 
 ALL_SYSTEMS = [
     hg.helmholtz(radius_m=0.5, turns=20),

@@ -2,8 +2,9 @@
 
 import numpy as np
 import pytest
-from gausslab.science import jointfit as jf
 from numpy.testing import assert_allclose
+
+from gausslab.science import jointfit as jf
 
 # Niemegk-like coil system (thesis Table 25 constants) with ~0.01° non-orthogonality.
 TRUE_S = np.array([78788.0, 76648.0, 83016.0])

@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
-from gausslab.science import jointfit as jf
-from gausslab.science import magnetometer as mg
 from numpy.testing import assert_allclose
 from scipy.spatial.transform import Rotation
+
+from gausslab.science import jointfit as jf
+from gausslab.science import magnetometer as mg
 
 # Sensor resembling thesis Table 26: sensitivities, offsets and Δ1..Δ3.
 TRUE_S = np.array([0.9659, 0.9431, 0.9022])

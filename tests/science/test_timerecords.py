@@ -2,8 +2,9 @@
 
 import numpy as np
 import pytest
-from gausslab.science import timerecords as tr
 from numpy.testing import assert_allclose, assert_array_equal
+
+from gausslab.science import timerecords as tr
 
 # --- segmentation ----------------------------------------------------------------------------
 

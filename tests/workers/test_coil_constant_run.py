@@ -130,3 +130,21 @@ def test_runs_are_listed_and_unknown_run_is_404(client, auth_headers):
     assert client.get("/api/v1/runs", headers=auth_headers).status_code == 200
     assert client.get("/api/v1/runs/999999", headers=auth_headers).status_code == 404
     assert client.get("/api/v1/runs/999999/samples", headers=auth_headers).status_code == 404
+
+
+def test_abort_stops_the_run_keeps_data_and_de_energises(client, auth_headers, demo_system,
+                                                         celery_worker, virtual_lab):
+    run = start_run(client, auth_headers, demo_system, repetitions=20, dwell_s=20)
+    wait_for(lambda: len(all_samples(client, auth_headers, run["id"])) > 30, timeout=30,
+             what="the run to record samples")
+    response = client.post(f"/api/v1/runs/{run['id']}/abort", headers=auth_headers)
+    assert response.status_code == 200 and response.json()["abort_requested_at"]
+    aborted = wait_finished(client, auth_headers, run["id"])
+    assert aborted["state"] == "aborted" and aborted["error"] == "aborted by the operator"
+    assert aborted["progress"] < 1.0
+    assert len(all_samples(client, auth_headers, run["id"])) > 30
+    source = virtual_lab.current_sources["X"]
+    assert source.setpoint_a == 0.0 and source.output_on is False
+
+    again = client.post(f"/api/v1/runs/{run['id']}/abort", headers=auth_headers)
+    assert again.status_code == 409 and "only a queued or running run" in again.json()["detail"]

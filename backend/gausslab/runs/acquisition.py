@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import timedelta
 
+from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from gausslab.db import utcnow
@@ -21,6 +22,15 @@ from gausslab.runs.models import Run, RunState, RunStep, Sample
 from gausslab.runs.service import transition
 
 log = logging.getLogger(__name__)
+
+
+class RunAborted(Exception):
+    """An operator asked the run to stop."""
+
+
+def _check_abort(session: Session, run: Run) -> None:
+    if session.scalar(select(Run.abort_requested_at).where(Run.id == run.id)) is not None:
+        raise RunAborted("aborted by the operator")
 
 
 @dataclass(frozen=True)
@@ -70,6 +80,7 @@ def _record_step(
                    value=current, step=index),
         ])
         session.commit()
+        _check_abort(session, run)
     sleep_until(station.clock, ends)
 
 
@@ -103,6 +114,12 @@ def acquire(
                     _record_step(session, station, run, index, step)
                     run.progress = (index + 1) / len(plan)
                     session.commit()
+        except RunAborted as exc:
+            session.rollback()
+            transition(session, run, RunState.aborted, error=str(exc))
+            run.finished_at = clock.now()
+            session.commit()
+            return run.state
         except Exception as exc:
             log.exception("run %s failed during acquisition", run_id)
             session.rollback()

@@ -44,6 +44,8 @@ class Run(Base):
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    # Set by an operator; the station worker stops at its next reading.
+    abort_requested_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
 
     coil_system: Mapped[CoilSystem] = relationship()
     axis: Mapped[CoilAxis] = relationship()

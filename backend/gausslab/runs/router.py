@@ -23,6 +23,12 @@ def start_run(session: SessionDep, user: Operator, data: CoilConstantRunCreate) 
     return RunRead.model_validate(run)
 
 
+@router.post("/{run_id}/abort")
+def abort_run(session: SessionDep, user: Operator, run_id: int) -> RunRead:
+    """Abort a queued or running run; the coils are de-energised and the data kept."""
+    return RunRead.model_validate(service.request_abort(session, run_id, actor=user))
+
+
 @router.get("")
 def list_runs(session: SessionDep, _: CurrentUser, paging: Paging) -> Page[RunRead]:
     return paginate(session, service.runs_query(), paging, RunRead)

@@ -4,7 +4,6 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from gausslab.certificates.schemas import CertificateRead
-
 from gausslab.runs.models import Procedure, RunState
 
 
@@ -73,6 +72,7 @@ class RunRead(BaseModel):
     created_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
+    abort_requested_at: datetime | None
     result: ResultRead | None
     certificate: CertificateRead | None
 

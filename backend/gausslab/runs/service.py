@@ -5,7 +5,8 @@ from sqlalchemy.orm import Session, selectinload
 
 from gausslab.audit import service as audit
 from gausslab.auth.models import User
-from gausslab.errors import Invalid, NotFound
+from gausslab.db import utcnow
+from gausslab.errors import Conflict, Invalid, NotFound
 from gausslab.lab.models import CoilSystem
 from gausslab.runs.models import Result, Run, RunState, Sample
 from gausslab.runs.schemas import CoilConstantRunCreate
@@ -73,6 +74,24 @@ def transition(session: Session, run: Run, state: RunState, *, error: str | None
     run.state = state
     if error is not None:
         run.error = error
+
+
+ABORTABLE_STATES = {RunState.draft, RunState.queued, RunState.running}
+
+
+def request_abort(session: Session, run_id: int, *, actor: User) -> Run:
+    """Stop a run: a queued one at once, a running one at the station's next reading."""
+    run = get_run(session, run_id)
+    if run.state not in ABORTABLE_STATES:
+        raise Conflict(f"run {run_id} is {run.state}; only a queued or running run can be aborted")
+    run.abort_requested_at = run.abort_requested_at or utcnow()
+    if run.state == RunState.running:
+        audit.record(session, actor=actor, action="abort_requested", entity=run)
+    else:  # nothing is energised yet
+        transition(session, run, RunState.aborted, error="aborted before it started",
+                   actor=actor)
+        run.finished_at = utcnow()
+    return run
 
 
 def runs_query():

@@ -1,4 +1,4 @@
-import { useQuery, useQueryClient } from "@tanstack/react-query";
+import { useMutation, useQuery, useQueryClient } from "@tanstack/react-query";
 import { useEffect, useRef } from "react";
 import { Link, useParams } from "react-router-dom";
 
@@ -7,7 +7,7 @@ import { CertificatePanel } from "../certificates/CertificatePanel";
 import { formatPlain, formatResult, formatUtc } from "../format/quantity";
 import { ErrorMessage, Loading } from "../layout/ErrorMessage";
 import { ProgressBar } from "./ProgressBar";
-import { runKeys, runQuery, runSamplesQuery } from "./queries";
+import { abortRunMutation, runKeys, runQuery, runSamplesQuery } from "./queries";
 import { RepetitionPlot } from "./RepetitionPlot";
 import { canIssueCertificate, isBroken, isSettled } from "./states";
 import { StateBadge } from "./StateBadge";
@@ -68,6 +68,7 @@ export function RunPage() {
           {WAITING[data.state] && <span className="muted">{WAITING[data.state]}</span>}
         </p>
         <ProgressBar value={data.progress} label="Run progress" />
+        <AbortButton run={data} />
         <RunFacts run={data} />
       </section>
 
@@ -142,6 +143,25 @@ function ResultNotes({ result }: { result: NonNullable<Run["result"]> }) {
           </ul>
         </>
       )}
+    </>
+  );
+}
+
+function AbortButton({ run }: { run: Run }) {
+  const queryClient = useQueryClient();
+  const abort = useMutation({
+    ...abortRunMutation(),
+    onSuccess: (updated) => queryClient.setQueryData(runKeys.detail(run.id), updated),
+  });
+  if (!["queued", "running"].includes(run.state)) return null;
+  if (run.abort_requested_at) return <p className="muted">Abort requested; stopping…</p>;
+  return (
+    <>
+      <ErrorMessage error={abort.error} title="The run was not aborted" />
+      <button type="button" className="secondary" onClick={() => abort.mutate(run.id)}
+              disabled={abort.isPending}>
+        Abort run
+      </button>
     </>
   );
 }

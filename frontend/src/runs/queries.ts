@@ -75,3 +75,10 @@ export const startRunMutation = () =>
     mutationFn: async (body: CoilConstantRunCreate) =>
       unwrap(await api.POST("/api/v1/runs", { body })),
   });
+
+/** Ask a queued or running run to stop; the station de-energises the coils and keeps the data. */
+export const abortRunMutation = () =>
+  mutationOptions({
+    mutationFn: async (runId: number) =>
+      unwrap(await api.POST("/api/v1/runs/{run_id}/abort", { params: { path: { run_id: runId } } })),
+  });
