@@ -120,49 +120,13 @@ export function StartRunForm({ coilSystem }: { coilSystem: CoilSystem }) {
           />
         </div>
 
-        <label htmlFor="run-dwell">Dwell per step (s)</label>
-        <div>
-          <input
-            id="run-dwell"
-            type="number"
-            inputMode="decimal"
-            step="any"
-            value={dwell}
-            onChange={(e) => setDwell(e.target.value)}
-          />
-          <span className="unit" aria-hidden="true">s</span>
-        </div>
-
-        <label htmlFor="run-dead-band">Dead band after each switch (s)</label>
-        <div>
-          <input
-            id="run-dead-band"
-            type="number"
-            inputMode="decimal"
-            step="any"
-            value={deadBand}
-            onChange={(e) => setDeadBand(e.target.value)}
-          />
-          <span className="unit" aria-hidden="true">s</span>
-        </div>
-
-        <label htmlFor="run-drift-limit">Ambient drift limit (nT)</label>
-        <div>
-          <input
-            id="run-drift-limit"
-            type="number"
-            inputMode="decimal"
-            step="any"
-            value={driftLimit}
-            onChange={(e) => setDriftLimit(e.target.value)}
-            aria-describedby="run-drift-limit-hint"
-          />
-          <span className="unit" aria-hidden="true">nT</span>
-          <p id="run-drift-limit-hint" className="hint">
-            A repetition whose ambient field varies by more than this is excluded, with the
-            reason shown. Leave blank to keep every repetition.
-          </p>
-        </div>
+        <NumberField id="run-dwell" label="Dwell per step (s)" unit="s" value={dwell}
+                     onChange={setDwell} />
+        <NumberField id="run-dead-band" label="Dead band after each switch (s)" unit="s"
+                     value={deadBand} onChange={setDeadBand} />
+        <NumberField id="run-drift-limit" label="Ambient drift limit (nT)" unit="nT"
+                     value={driftLimit} onChange={setDriftLimit}
+                     hint="A repetition whose ambient field varies by more than this is excluded, with the reason shown. Leave blank to keep every repetition." />
 
         <p className="hint span">
           {Number.isFinite(plan.seconds) && plan.seconds > 0
@@ -177,5 +141,35 @@ export function StartRunForm({ coilSystem }: { coilSystem: CoilSystem }) {
         </div>
       </form>
     </section>
+  );
+}
+
+/** A labelled decimal input with its unit and an optional hint (two cells of the form grid). */
+function NumberField(props: {
+  id: string;
+  label: string;
+  unit: string;
+  value: string;
+  onChange: (value: string) => void;
+  hint?: string;
+}) {
+  const hintId = `${props.id}-hint`;
+  return (
+    <>
+      <label htmlFor={props.id}>{props.label}</label>
+      <div>
+        <input
+          id={props.id}
+          type="number"
+          inputMode="decimal"
+          step="any"
+          value={props.value}
+          onChange={(e) => props.onChange(e.target.value)}
+          aria-describedby={props.hint ? hintId : undefined}
+        />
+        <span className="unit" aria-hidden="true">{props.unit}</span>
+        {props.hint && <p id={hintId} className="hint">{props.hint}</p>}
+      </div>
+    </>
   );
 }
