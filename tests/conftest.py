@@ -3,6 +3,7 @@ a real Celery worker process, the virtual lab on real ptys, uvicorn for the brow
 
 import os
 import secrets
+import signal
 import socket
 import subprocess
 import sys
@@ -135,6 +136,7 @@ class Process:
         self.popen = subprocess.Popen(
             command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
             env=os.environ.copy() if env is None else env,
+            start_new_session=True,  # its own process group: stopping it stops its children
         )
         seen = threading.Event()
 
@@ -151,12 +153,19 @@ class Process:
                 self.stop()
                 pytest.fail(f"{command[:6]} did not start:\n{''.join(self.output[-40:])}")
 
+    def signal(self, signum: int) -> None:
+        try:
+            os.killpg(self.popen.pid, signum)
+        except ProcessLookupError:
+            pass
+
     def stop(self) -> None:
-        self.popen.terminate()
+        self.signal(signal.SIGTERM)
         try:
             self.popen.wait(timeout=20)
         except subprocess.TimeoutExpired:
-            self.popen.kill()
+            self.signal(signal.SIGKILL)
+            self.popen.wait()
 
 
 @pytest.fixture(scope="session")

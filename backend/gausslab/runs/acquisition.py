@@ -131,3 +131,31 @@ def acquire(
         run.finished_at = clock.now()
         session.commit()
         return run.state
+
+
+def recover_station(
+    sessions: sessionmaker[Session], station_name: str, open_station: Callable[[], Station]
+) -> list[int]:
+    """When a station worker starts: put the instruments in the safe state, and fail the
+    runs a stopped worker left running on this station (their data is kept).
+
+    Returns the ids of the runs it failed.
+    """
+    try:
+        with open_station():
+            pass  # leaving the block is what makes the station safe
+        safe = "the coils were de-energised when it restarted"
+    except Exception as exc:  # the runs are still failed; the message says what is unknown
+        log.exception("station %s: could not reach the instruments at start", station_name)
+        safe = f"the instruments could not be reached when it restarted ({exc})"
+    with sessions() as session:
+        orphans = session.scalars(
+            select(Run).where(Run.station == station_name, Run.state == RunState.running)
+        ).all()
+        for run in orphans:
+            transition(session, run, RunState.failed,
+                       error=f"the station worker stopped during acquisition; {safe}; "
+                             "the data recorded until then is kept")
+            run.finished_at = utcnow()
+        session.commit()
+        return [run.id for run in orphans]

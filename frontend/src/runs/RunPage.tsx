@@ -109,9 +109,10 @@ function RunFacts({ run }: { run: Run }) {
       <dd>{run.operator_email}</dd>
       <dt>Created</dt>
       <dd>{formatUtc(run.created_at)}</dd>
-      <dt>Started</dt>
+      {/* the station's clock: accelerated in the virtual lab, so it runs ahead of "Created" */}
+      <dt>Started (station clock)</dt>
       <dd>{formatUtc(run.started_at)}</dd>
-      <dt>Finished</dt>
+      <dt>Finished (station clock)</dt>
       <dd>{formatUtc(run.finished_at)}</dd>
     </dl>
   );
