@@ -21,11 +21,7 @@ import time
 import numpy as np
 
 from gausslab.science import timerecords as tr
-
-try:  # written concurrently by another engineer; benchmark it when present
-    from gausslab.science.coil_constant import solve_coil_constant_sequence
-except ImportError:  # pragma: no cover
-    solve_coil_constant_sequence = None
+from gausslab.science.coil_constant import solve_coil_constant_sequence
 
 REPETITIONS = 50
 STEP_S = 20.0
@@ -60,11 +56,9 @@ def pipeline(run):
                                n_steps=n_steps)
     current = tr.step_statistics(time_s=run["time_s"], values=run["current_a"], step_index=idx,
                                  n_steps=n_steps)
-    result = None
-    if solve_coil_constant_sequence is not None:
-        result = solve_coil_constant_sequence(
-            step_repetition=np.arange(n_steps) // 3, step_current_a=current.mean,
-            step_field_nt=field.mean, step_time_s=field.mid_time_s)
+    result = solve_coil_constant_sequence(
+        step_repetition=np.arange(n_steps) // 3, step_current_a=current.mean,
+        step_field_nt=field.mean, step_time_s=field.mid_time_s)
     return field, current, result
 
 
@@ -92,8 +86,7 @@ def test_benchmark_pipeline(benchmark):
     run = make_run()
     field, _, result = benchmark(pipeline, run)
     assert np.all(field.count > 0)
-    if result is not None:
-        assert abs(result.constant_nt_per_a / CONSTANT_NT_PER_A - 1) < 1e-5
+    assert abs(result.constant_nt_per_a / CONSTANT_NT_PER_A - 1) < 1e-5
 
 
 def main():
@@ -119,12 +112,10 @@ def main():
     print(f"step_statistics (one signal) best {stats[0] * 1e3:7.3f} ms  median "
           f"{stats[1] * 1e3:7.3f} ms")
     print(f"screen_outliers_mad (info)   best {mad[0] * 1e3:7.3f} ms  median {mad[1] * 1e3:7.3f} ms")
-    label = "segment + 2×stats + solve" if result is not None else "segment + 2×stats (no solve)"
-    print(f"{label:28s} best {total[0] * 1e3:7.3f} ms  median {total[1] * 1e3:7.3f} ms  "
+    print(f"{'segment + 2×stats + solve':28s} best {total[0] * 1e3:7.3f} ms  median {total[1] * 1e3:7.3f} ms  "
           f"(target 200 ms)")
-    if result is not None:
-        print(f"coil constant: {result.constant_nt_per_a:.3f} nT/A (true {CONSTANT_NT_PER_A}), "
-              f"s = {result.std_dev_nt_per_a:.4f} nT/A, n = {result.n}")
+    print(f"coil constant: {result.constant_nt_per_a:.3f} nT/A (true {CONSTANT_NT_PER_A}), "
+          f"s = {result.std_dev_nt_per_a:.4f} nT/A, n = {result.n}")
 
 
 if __name__ == "__main__":
