@@ -201,3 +201,14 @@ def live_server(celery_worker, demo_data) -> Iterator[str]:
     )
     yield f"http://127.0.0.1:{port}"
     server.stop()
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A failing test that used the worker processes shows their last log lines."""
+    report = yield
+    if report.failed and call.when == "call" and "celery_worker" in item.fixturenames:
+        for worker in item.funcargs.get("celery_worker", []):
+            label = " ".join(worker.popen.args[5:8])  # worker --queues <queues>
+            report.sections.append((label, "".join(worker.output[-60:])))
+    return report

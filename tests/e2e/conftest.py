@@ -10,7 +10,9 @@ the token put back into sessionStorage by an init script.
 """
 
 import os
+import tempfile
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 from playwright.sync_api import Browser, BrowserContext, Page, expect, sync_playwright
@@ -91,3 +93,19 @@ def page(browser, live_server, bearer_token) -> Iterator[Page]:
     )
     yield context.new_page()
     context.close()
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_makereport(item, call):
+    """A failing browser test leaves a screenshot and the page's text for diagnosis."""
+    report = yield
+    page = item.funcargs.get("page") or item.funcargs.get("anonymous_page")
+    if report.failed and call.when == "call" and page is not None and not page.is_closed():
+        shot = Path(tempfile.gettempdir()) / f"gausslab-e2e-{item.name}.png"
+        try:
+            page.screenshot(path=shot, full_page=True)
+            text = page.inner_text("body")[:4000]
+            report.sections.append(("browser", f"url {page.url}\nscreenshot {shot}\n{text}"))
+        except Exception as exc:  # noqa: BLE001 - diagnosis must not hide the failure
+            report.sections.append(("browser", f"no screenshot: {exc}"))
+    return report
