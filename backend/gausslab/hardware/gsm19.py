@@ -75,6 +75,11 @@ def parse_line(line: bytes, reference: datetime) -> Reading:
     return Reading(time=stamp, field_nt=float(match.group(5)), quality=int(match.group(6)))
 
 
+#: wall seconds added to every reading timeout: under an accelerated clock three cycles are
+#: a few tens of ms, shorter than a busy computer may leave a process unscheduled
+SCHEDULING_MARGIN_S = 2.0
+
+
 class GSM19:
     """GSM-19 Overhauser magnetometer streaming readings in continuous mode.
 
@@ -95,7 +100,7 @@ class GSM19:
     @property
     def default_timeout(self) -> float:
         """Wall seconds to wait for a reading: three cycles plus scheduling margin."""
-        return 3 * self.cycle_s / self.clock.acceleration + 0.5
+        return 3 * self.cycle_s / self.clock.acceleration + SCHEDULING_MARGIN_S
 
     def read_reading(self, timeout: float | None = None) -> Reading:
         """Return the next streamed reading; wait at most ``timeout`` wall seconds.

@@ -10,13 +10,13 @@ Descriptor (written by the virtual lab, or by hand for real hardware)::
                        "cycle_s": 3.0},
       "current_sources": {
         "X": {"driver": "scpi", "port": "/dev/pts/8", "baudrate": 9600,
-              "max_current_a": 2.0, "timeout_s": 1.0},
+              "max_current_a": 2.0, "timeout_s": 3.0},
         "Y": {...}, "Z": {...}
       }
     }
 
 ``clock`` omitted or ``{"kind": "real"}`` means the computer's UTC clock.
-Optional keys: ``baudrate`` (9600), ``cycle_s`` (3.0), ``timeout_s`` (1.0).
+Optional keys: ``baudrate`` (9600), ``cycle_s`` (3.0), ``timeout_s`` (3.0 wall seconds per answer).
 """
 
 from __future__ import annotations
@@ -109,7 +109,7 @@ class Station:
                     transport,
                     max_current_a=float(section["max_current_a"]),
                     name=f"current source {axis}",
-                    timeout=float(section.get("timeout_s", 1.0)),
+                    timeout=float(section.get("timeout_s", 3.0)),
                 )
         except BaseException:
             for transport in opened:
