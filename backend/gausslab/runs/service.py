@@ -8,7 +8,7 @@ from gausslab.auth.models import User
 from gausslab.db import utcnow
 from gausslab.errors import Conflict, Invalid, NotFound
 from gausslab.lab.models import CoilSystem
-from gausslab.runs.models import Result, Run, RunState, Sample
+from gausslab.runs.models import Run, RunState, Sample
 from gausslab.runs.schemas import CoilConstantRunCreate
 
 # Overhauser magnetometer range (GSM-19: 20–120 µT) and the ambient field assumed for the
@@ -107,13 +107,6 @@ def get_run(session: Session, run_id: int) -> Run:
     if run is None:
         raise NotFound(f"run {run_id} does not exist")
     return run
-
-
-def get_result(session: Session, run_id: int) -> Result:
-    run = get_run(session, run_id)
-    if run.result is None:
-        raise Invalid(f"run {run_id} has no result yet (state: {run.state})")
-    return run.result
 
 
 def samples_after(
