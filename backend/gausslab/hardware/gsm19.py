@@ -37,6 +37,8 @@ from gausslab.hardware.transport import Transport
 log = logging.getLogger(__name__)
 
 TERMINATOR = b"\r\n"
+#: total field the GSM-19 Overhauser sensor can measure, nT (20-120 µT)
+RANGE_NT = (20_000.0, 120_000.0)
 _LINE = re.compile(rb"(\d{2})(\d{2})(\d{2})\.(\d) +(\d{5,6}\.\d{2}) +(\d{2})\r\n")
 
 

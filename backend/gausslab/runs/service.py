@@ -7,13 +7,12 @@ from gausslab.audit import service as audit
 from gausslab.auth.models import User
 from gausslab.db import utcnow
 from gausslab.errors import Conflict, Invalid, NotFound
+from gausslab.hardware.gsm19 import RANGE_NT
 from gausslab.lab.models import CoilSystem
 from gausslab.runs.models import Run, RunState, Sample
 from gausslab.runs.schemas import CoilConstantRunCreate
 
-# Overhauser magnetometer range (GSM-19: 20–120 µT) and the ambient field assumed for the
-# range check until sites carry their own ambient vector.
-MAGNETOMETER_RANGE_NT = (20_000.0, 120_000.0)
+# The ambient field assumed for the range check until sites carry their own ambient vector.
 ASSUMED_AMBIENT_NT = 50_000.0
 MAX_SAMPLE_PAGE = 20_000
 
@@ -24,7 +23,7 @@ def check_magnetometer_range(*, coil_field_nt: float, ambient_nt: float = ASSUME
     Only the upper bound is checked: the lower bound depends on the direction of the
     site's ambient vector, which sites do not carry yet.
     """
-    high = MAGNETOMETER_RANGE_NT[1]
+    high = RANGE_NT[1]
     if ambient_nt + coil_field_nt > high:
         raise Invalid(
             f"the coil field of about {coil_field_nt:.0f} nT plus an ambient field of "

@@ -27,6 +27,8 @@ from datetime import UTC, datetime
 
 import numpy as np
 
+from gausslab.hardware.gsm19 import RANGE_NT
+
 AXES = ("X", "Y", "Z")
 
 #: true coil constants in nT/A (thesis Table 14, PTB Braunbek, OVH column)
@@ -35,8 +37,7 @@ TRUE_CONSTANTS_NT_PER_A: dict[str, float] = {"X": 46498.16, "Y": 48143.03, "Z": 
 #: ambient field in the coil frame in nT, fitted to the PTB fields of thesis Table 13
 AMBIENT_NT = (18810.0, -15.0, 45390.0)
 
-#: GSM-19 range and gradient tolerance
-RANGE_NT = (20_000.0, 120_000.0)
+#: GSM-19 gradient tolerance
 GRADIENT_TOLERANCE_NT_PER_M = 10_000.0
 
 _ALWAYS = datetime.min.replace(tzinfo=UTC)
