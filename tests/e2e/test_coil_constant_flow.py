@@ -92,7 +92,8 @@ def test_coil_constant_run_live_result_and_certificate(page: Page):
     assert download.suggested_filename == f"{number}.pdf"
     text = "\n".join(p.extract_text() for p in PdfReader(download.path()).pages)
     assert number in text
-    assert f"{constant:.2f}" in text
+    # The certificate shows the digits the screen showed (one rounding rule, GUM 7.2.6).
+    assert f"{match['value']} nT/A ± {match['U']} nT/A" in text
     assert f"k = {k}" in text and "t-distribution" in text
 
 

@@ -10,6 +10,8 @@ from reportlab.lib.styles import getSampleStyleSheet
 from reportlab.lib.units import mm
 from reportlab.platypus import Paragraph, SimpleDocTemplate, Spacer, Table, TableStyle
 
+from gausslab.certificates.rounding import decimals_for, reported
+
 
 @dataclass(frozen=True)
 class CertificateContent:
@@ -61,10 +63,9 @@ def render_certificate(c: CertificateContent) -> bytes:
         ("GRID", (0, 0), (-1, -1), 0.25, colors.grey),
         ("VALIGN", (0, 0), (-1, -1), "TOP"),
     ]))
-    result = (
-        f"{c.quantity}: <b>{c.value:.2f} {c.unit}</b> &plusmn; {c.expanded_uncertainty:.2f} "
-        f"{c.unit} (k = {c.coverage_factor:g})"
-    )
+    value, expanded = reported(c.value, c.expanded_uncertainty, c.unit)
+    result = f"{c.quantity}: <b>{value}</b> &plusmn; {expanded} (k = {c.coverage_factor:g})"
+    u_decimals = decimals_for(c.standard_uncertainty)
     doc.build([
         Paragraph(c.lab_name, styles["Title"]),
         Paragraph(f"Calibration certificate {c.number}", styles["Heading1"]),
@@ -73,7 +74,7 @@ def render_certificate(c: CertificateContent) -> bytes:
         Paragraph("Result", styles["Heading2"]),
         Paragraph(result, styles["BodyText"]),
         Paragraph(
-            f"Standard uncertainty u = {c.standard_uncertainty:.2f} {c.unit}. "
+            f"Standard uncertainty u = {c.standard_uncertainty:.{u_decimals}f} {c.unit}. "
             f"{c.uncertainty_statement}",
             styles["BodyText"],
         ),

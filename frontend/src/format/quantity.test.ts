@@ -43,6 +43,23 @@ describe("formatResult", () => {
     );
   });
 
+  it("rounds value and U at U's place when u and U need different decimals", () => {
+    const close = {
+      ...result,
+      value: 46498.0649,
+      standard_uncertainty: 0.0451,
+      coverage_factor: 2.09,
+      expanded_uncertainty: 0.0943,
+    };
+    expect(formatResult(close)).toBe(
+      "Coil constant: 46498.065 nT/A, u = 0.045 nT/A, U (k=2.09) = 0.094 nT/A, n = 20",
+    );
+    const wider = { ...close, standard_uncertainty: 0.0604, expanded_uncertainty: 0.1262 };
+    expect(formatResult(wider)).toBe(
+      "Coil constant: 46498.06 nT/A, u = 0.060 nT/A, U (k=2.09) = 0.13 nT/A, n = 20",
+    );
+  });
+
   it("has a short form with U for lists", () => {
     expect(formatResultShort(result)).toBe("46498.16 ± 0.24 nT/A (k=2)");
   });

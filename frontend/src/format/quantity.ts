@@ -31,13 +31,21 @@ export interface MeasurementResult {
   details: { [key: string]: unknown };
 }
 
-/** "Coil constant: 46498.16 nT/A, u = 0.12 nT/A, U (k=2) = 0.24 nT/A, n = 20". */
+/**
+ * "Coil constant: 46498.16 nT/A, u = 0.12 nT/A, U (k=2) = 0.24 nT/A, n = 20".
+ * Value and U are rounded at U's second significant digit, as on the certificate
+ * (backend `gausslab/certificates/rounding.py`); u keeps its own two digits.
+ */
 export function formatResult(result: MeasurementResult): string {
-  const decimals = decimalsFor(result.standard_uncertainty);
+  const decimals = decimalsFor(result.expanded_uncertainty);
   const quantity = result.quantity.charAt(0).toUpperCase() + result.quantity.slice(1);
   const parts = [
     `${quantity}: ${formatQuantity(result.value, result.unit, decimals)}`,
-    `u = ${formatQuantity(result.standard_uncertainty, result.unit, decimals)}`,
+    `u = ${formatQuantity(
+      result.standard_uncertainty,
+      result.unit,
+      decimalsFor(result.standard_uncertainty),
+    )}`,
     `U (k=${formatPlain(result.coverage_factor, 2)}) = ${formatQuantity(
       result.expanded_uncertainty,
       result.unit,
