@@ -178,10 +178,17 @@ class World:
             field += self.constants_nt_per_a[a] * currents_a.get(a, 0.0) * self.directions[a]
         return field
 
+    def field_vector_nt(
+        self, t: datetime, currents_a: Mapping[str, float] | None = None
+    ) -> np.ndarray:
+        """Noise-free field vector B_E(t) + coil field in nT in the coil frame at the centre
+        (default: the currents at ``t``); what a vector magnetometer there senses."""
+        currents = self.currents_a(t) if currents_a is None else currents_a
+        return self.ambient_nt(t) + self.coil_field_nt(currents)
+
     def total_field_nt(self, t: datetime, currents_a: Mapping[str, float] | None = None) -> float:
         """Noise-free total field |B_E(t) + coil field| in nT (default: the currents at ``t``)."""
-        currents = self.currents_a(t) if currents_a is None else currents_a
-        return float(np.linalg.norm(self.ambient_nt(t) + self.coil_field_nt(currents)))
+        return float(np.linalg.norm(self.field_vector_nt(t, currents_a)))
 
     def axis_angle_deg(self, a: str, b: str) -> float:
         """True angle between coil axes ``a`` and ``b`` in degrees."""
