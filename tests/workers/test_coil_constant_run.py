@@ -8,40 +8,7 @@ from pypdf import PdfReader
 
 from gausslab.sim.world import TRUE_CONSTANTS_NT_PER_A
 from tests.helpers import wait_for
-
-FINISHED = {"solved", "failed", "aborted"}
-
-
-@pytest.fixture(scope="module")
-def demo_system(client, auth_headers, demo_data):
-    systems = client.get("/api/v1/coil-systems", headers=auth_headers).json()["items"]
-    return next(s for s in systems if "virtual lab" in s["name"])
-
-
-def start_run(client, headers, system, **changes):
-    body = {"coil_system_id": system["id"], "axis": "X", "current_a": 0.95,
-            "repetitions": 6, "dwell_s": 12, "dead_band_s": 3} | changes
-    response = client.post("/api/v1/runs", json=body, headers=headers)
-    assert response.status_code == 201, response.text
-    assert response.json()["state"] == "queued"
-    return response.json()
-
-
-def wait_finished(client, headers, run_id, timeout=60.0):
-    def finished():
-        run = client.get(f"/api/v1/runs/{run_id}", headers=headers).json()
-        return run if run["state"] in FINISHED else None
-
-    return wait_for(finished, timeout=timeout, what=f"run {run_id} to finish")
-
-
-def all_samples(client, headers, run_id):
-    samples, after = [], 0
-    while page := client.get(f"/api/v1/runs/{run_id}/samples", params={"after_id": after},
-                             headers=headers).json()["items"]:
-        samples += page
-        after = page[-1]["id"]
-    return samples
+from tests.workers.runs import all_samples, start_run, wait_finished
 
 
 def test_run_is_acquired_solved_and_certified(client, auth_headers, demo_system,
@@ -147,56 +114,4 @@ def test_abort_stops_the_run_keeps_data_and_de_energises(client, auth_headers, d
     assert source.setpoint_a == 0.0 and source.output_on is False
 
     again = client.post(f"/api/v1/runs/{run['id']}/abort", headers=auth_headers)
-    assert again.status_code == 409 and "only a queued or running run" in again.json()["detail"]
-
-
-def test_a_station_worker_that_dies_leaves_no_run_running_and_no_coil_energised(
-    db_session, demo_system, client, auth_headers, celery_worker, virtual_lab
-):
-    """kill -9 mid-run: the next station worker de-energises the coils and fails the run."""
-    import os
-    import secrets
-    import signal
-
-    from gausslab.auth.models import User
-    from gausslab.cli import worker_command
-    from gausslab.runs import service
-    from gausslab.runs.schemas import CoilConstantRunCreate
-    from tests.conftest import Process
-    from workers import dispatch
-
-    station = f"crash-{secrets.token_hex(3)}"  # a queue of its own: the other workers keep theirs
-    env = os.environ | {"GAUSSLAB_STATION_NAME": station}
-    operator = db_session.query(User).filter_by(role="technician").first()
-    run = service.create_coil_constant_run(
-        db_session,
-        CoilConstantRunCreate(coil_system_id=demo_system["id"], axis="Z", current_a=0.8,
-                              repetitions=20, dwell_s=20),
-        operator=operator, station=station,
-    )
-    db_session.commit()
-    dispatch.acquire(run.id, station=station)
-    worker = Process(worker_command(f"station.{station}", concurrency=1), ready="ready.", env=env)
-    try:
-        wait_for(lambda: len(all_samples(client, auth_headers, run.id)) > 30, timeout=30,
-                 what="the run to record samples")
-        source = virtual_lab.current_sources["Z"]
-        # Crash while the coil carries current (a step lasts 0.1 s of wall time here).
-        wait_for(lambda: source.setpoint_a != 0.0, timeout=5, interval=0.002,
-                 what="an excitation step")
-        worker.signal(signal.SIGKILL)
-        worker.popen.wait()
-        assert source.output_on  # the crash left the output on (and most likely energised)
-        recorded = len(all_samples(client, auth_headers, run.id))
-        assert client.get(f"/api/v1/runs/{run.id}", headers=auth_headers).json()["state"] == "running"
-
-        worker = Process(worker_command(f"station.{station}", concurrency=1), ready="ready.",
-                         env=env)
-        failed = wait_finished(client, auth_headers, run.id, timeout=30)
-        assert failed["state"] == "failed"
-        assert "station worker stopped during acquisition" in failed["error"]
-        assert "de-energised" in failed["error"]
-        assert source.setpoint_a == 0.0 and source.output_on is False
-        assert len(all_samples(client, auth_headers, run.id)) == recorded  # all kept
-    finally:
-        worker.stop()
+    assert again.status_code == 409 and "only a queued, running or paused run" in again.json()["detail"]

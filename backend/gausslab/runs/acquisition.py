@@ -2,35 +2,79 @@
 
 The sequence is thesis Table 8: zero, +I, −I, each for ``dwell_s``, repeated, with a
 closing zero step so that every excitation has ambient readings before and after it.
-Every reading and every step's schedule is committed as it happens, so a failure keeps
-everything measured so far. Whatever happens, the station
-leaves in its safe state (0 A, outputs off).
+
+How it behaves, and why:
+
+- **Batches.** Readings are buffered and written every :data:`BATCH_WALL_S` of wall time
+  (and at every step end), each batch in one transaction with the run's heartbeat: the
+  browser sees the record grow, and a fault loses at most one batch.
+- **Checkpoints.** ``run.checkpoint`` counts the repetitions completed. A run that is
+  paused, or whose worker died, restarts at its checkpoint: the steps of the interrupted
+  repetition are kept, marked ``abandoned`` with the reason, and recorded again, so the
+  solve sees every planned step exactly once.
+- **Interlocks.** A reading below the quality threshold, or an ambient disturbance (the
+  readings of a step, after its dead band, spreading more than a threshold), holds the
+  run and repeats the step; too many repeats fail the run. A measured current beyond the
+  coil's limit, or far from the setpoint, stops the run at once.
+- **Safe state.** Every exit from the station block sets 0 A and switches the outputs
+  off. If the process dies instead, the station guard (:func:`guard_station`, in the
+  worker's main process) sees the station lock released while the run is still marked
+  running, makes the coils safe and queues the run again to resume.
 """
 
+from __future__ import annotations
+
 import logging
+import os
+import socket
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from datetime import timedelta
 
-from sqlalchemy import select
+from sqlalchemy import insert, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from gausslab.db import utcnow
-from gausslab.hardware.clock import sleep_until
+from gausslab.hardware.clock import Clock, sleep_until
+from gausslab.hardware.gsm19 import Reading
 from gausslab.hardware.station import Station
-from gausslab.runs.models import Run, RunState, RunStep, Sample
+from gausslab.runs.models import Run, RunEvent, RunState, RunStep, Sample, StepStatus
+from gausslab.runs.schemas import InterlockSettings
 from gausslab.runs.service import transition
+from gausslab.runs.station_lock import StationLock
 
 log = logging.getLogger(__name__)
+
+#: wall seconds between sample batches (and abort/pause checks)
+BATCH_WALL_S = 0.5
+#: a run whose worker dies more often than this is failed instead of resumed
+MAX_RESUMES = 3
+#: wall seconds an acquisition waits for the station lock (another run finishing)
+LOCK_WAIT_S = 30.0
+#: wall seconds between two checks of the station guard
+GUARD_PERIOD_S = 1.0
+ALIVE_STATES = (RunState.running, RunState.paused)
 
 
 class RunAborted(Exception):
     """An operator asked the run to stop."""
 
 
-def _check_abort(session: Session, run: Run) -> None:
-    if session.scalar(select(Run.abort_requested_at).where(Run.id == run.id)) is not None:
-        raise RunAborted("aborted by the operator")
+class PauseRequested(Exception):
+    """An operator asked the run to pause."""
+
+
+class StepInterrupted(Exception):
+    """An interlock tripped: hold, then repeat the step."""
+
+    def __init__(self, kind: str, message: str) -> None:
+        super().__init__(message)
+        self.kind = kind
+
+
+class InterlockStop(Exception):
+    """An interlock that stops the run (over-current)."""
 
 
 @dataclass(frozen=True)
@@ -49,113 +93,348 @@ def plan_coil_constant(*, current_a: float, repetitions: int) -> list[PlannedSte
     return [*steps, PlannedStep(repetitions - 1, 0.0)]
 
 
-def _record_step(
-    session: Session, station: Station, run: Run, index: int, step: PlannedStep
-) -> None:
-    """Switch to the step's current and sample until its dwell time has passed.
+def first_step_of(plan: list[PlannedStep], repetition: int) -> int:
+    """Index in ``plan`` where ``repetition`` starts (``len(plan)`` when past the end)."""
+    return next((i for i, s in enumerate(plan) if s.repetition >= repetition), len(plan))
 
-    Each reading is committed as it arrives: the browser sees it live, and a fault
-    loses nothing already measured.
-    """
+
+def worker_identity() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+class Recorder:
+    """The run's writer: buffered samples, steps, events and the heartbeat, committed
+    together so that a crash leaves a consistent record."""
+
+    def __init__(self, session: Session, run: Run, clock: Clock) -> None:
+        self.session, self.run, self.clock = session, run, clock
+        self._buffer: list[dict] = []
+        self._flushed_at = time.monotonic()
+
+    def add_reading(self, reading: Reading, current_a: float, step: int) -> None:
+        # The current is sampled with the reading: the source holds its setpoint within a
+        # step, and under an accelerated clock "now" drifts far past the reading's instant.
+        for channel, value in (("field_nt", reading.field_nt), ("quality", reading.quality),
+                               ("current_a", current_a)):
+            self._buffer.append({"run_id": self.run.id, "time": reading.time,
+                                 "channel": channel, "value": float(value), "step": step})
+        if time.monotonic() - self._flushed_at >= BATCH_WALL_S:
+            self.flush()
+
+    def event(self, kind: str, message: str, *, step: int | None = None,
+              repetition: int | None = None) -> None:
+        self.session.add(RunEvent(run_id=self.run.id, time=self.clock.now(), kind=kind,
+                                  message=message, step=step, repetition=repetition))
+        log.info("run %s: %s: %s", self.run.id, kind, message)
+
+    def write_pending(self) -> None:
+        """Add the buffered samples to the session's transaction."""
+        if self._buffer:
+            self.session.execute(insert(Sample), self._buffer)
+            self._buffer = []
+
+    def flush(self) -> None:
+        """Write what is buffered, beat the heart, commit; then obey abort and pause."""
+        self.write_pending()
+        self.run.heartbeat_at = utcnow()
+        self.session.commit()
+        self._flushed_at = time.monotonic()
+        self.check_requests()
+
+    def check_requests(self) -> None:
+        """Raise :class:`RunAborted` or :class:`PauseRequested` if an operator asked."""
+        abort, pause = self.session.execute(
+            select(Run.abort_requested_at, Run.pause_requested_at).where(Run.id == self.run.id)
+        ).one()
+        if abort is not None:
+            raise RunAborted("aborted by the operator")
+        if pause is not None:
+            raise PauseRequested()
+
+
+def _abandon(session: Session, run: Run, *, from_repetition: int | None = None,
+             step: RunStep | None = None, note: str) -> None:
+    """Mark steps abandoned (kept, never solved): one step, or all from a repetition on."""
+    targets = [step] if step is not None else [
+        s for s in run.steps
+        if s.repetition >= (from_repetition or 0) and s.status != StepStatus.abandoned
+    ]
+    for s in targets:
+        s.status = StepStatus.abandoned
+        s.note = note
+
+
+def _record_step(rec: Recorder, station: Station, run: Run, index: int, planned: PlannedStep,
+                 interlocks: InterlockSettings) -> None:
+    """Switch to the step's current and sample until its dwell time has passed."""
     source = station.current_sources[run.axis.name]
-    source.current_setpoint_a = step.current_a
+    source.current_setpoint_a = planned.current_a
     # The step starts once the source has confirmed the setpoint: under an accelerated
     # clock even the command round trip is seconds of station time.
     started = station.clock.now()
     ends = started + timedelta(seconds=run.parameters["dwell_s"])
-    session.add(RunStep(run_id=run.id, index=index, repetition=step.repetition,
-                        commanded_current_a=step.current_a, started_at=started, ended_at=ends))
-    session.commit()
+    settled = started + timedelta(seconds=run.parameters["dead_band_s"])
+    step = RunStep(run_id=run.id, index=index, repetition=planned.repetition,
+                   commanded_current_a=planned.current_a, started_at=started, ended_at=ends,
+                   status=StepStatus.recording)
+    run.steps.append(step)  # through the collection, so run.steps stays current
+    rec.flush()
+    limit_a = source.max_current_a
+    tolerance_a = interlocks.current_tolerance * abs(planned.current_a) + 1e-3
+    low, high = float("inf"), float("-inf")
     station.magnetometer.flush()
-    while (reading := station.magnetometer.read_reading()).time < ends:
-        current = source.current_a
-        session.add_all([
-            Sample(run_id=run.id, time=reading.time, channel="field_nt",
-                   value=reading.field_nt, step=index),
-            Sample(run_id=run.id, time=reading.time, channel="quality",
-                   value=reading.quality, step=index),
-            # Sampled with the reading: the source holds its setpoint within the step, and
-            # under an accelerated clock "now" would drift far past the reading's instant.
-            Sample(run_id=run.id, time=reading.time, channel="current_a",
-                   value=current, step=index),
-        ])
-        session.commit()
-        _check_abort(session, run)
+    try:
+        while (reading := station.magnetometer.read_reading()).time < ends:
+            current = source.current_a
+            rec.add_reading(reading, current, index)
+            if abs(current) > limit_a or abs(current - planned.current_a) > tolerance_a:
+                raise InterlockStop(
+                    f"over-current interlock: measured {current:.6f} A with "
+                    f"{planned.current_a:.6f} A commanded (limit {limit_a:g} A) at step {index}"
+                )
+            if reading.quality < interlocks.min_quality:
+                raise StepInterrupted(
+                    "magnetometer_quality",
+                    f"magnetometer quality {reading.quality} below {interlocks.min_quality} "
+                    f"at {reading.time:%H:%M:%S} UTC",
+                )
+            if reading.time >= settled:
+                low, high = min(low, reading.field_nt), max(high, reading.field_nt)
+                if high - low > interlocks.disturbance_nt:
+                    raise StepInterrupted(
+                        "ambient_disturbance",
+                        f"ambient disturbance: the field varied by {high - low:.1f} nT within "
+                        f"the step (limit {interlocks.disturbance_nt:g} nT)",
+                    )
+    except StepInterrupted as exc:
+        step.ended_at = station.clock.now()
+        _abandon(rec.session, run, step=step, note=f"interlock: {exc}")
+        raise
+    step.status = StepStatus.complete
+    rec.flush()
     sleep_until(station.clock, ends)
+
+
+def _carry_out(rec: Recorder, station: Station, run: Run, plan: list[PlannedStep]) -> None:
+    """Record the plan from the run's checkpoint to the end, obeying interlocks and pause."""
+    interlocks = InterlockSettings.model_validate(run.parameters.get("interlocks", {}))
+    source = station.current_sources[run.axis.name]
+    source.current_setpoint_a = 0.0
+    source.output_enabled = True
+    position = first_step_of(plan, run.checkpoint)
+    next_index = max((s.index for s in run.steps), default=-1) + 1
+    repeats = 0
+    while position < len(plan):
+        planned = plan[position]
+        index, next_index = next_index, next_index + 1
+        try:
+            _record_step(rec, station, run, index, planned, interlocks)
+            repeats = 0
+            position += 1
+            # A repetition is complete once the next step belongs to the next one.
+            if position == len(plan) or plan[position].repetition > planned.repetition:
+                run.checkpoint = planned.repetition + 1
+            run.progress = position / len(plan)
+            rec.flush()
+        except StepInterrupted as exc:
+            repeats += 1
+            if repeats > interlocks.max_repeats:
+                raise RuntimeError(
+                    f"step {position + 1} of {len(plan)} was interrupted {repeats} times; "
+                    f"last: {exc}"
+                ) from exc
+            rec.event(exc.kind, f"{exc}; holding {interlocks.hold_s:g} s, then repeating "
+                      "the step", step=index, repetition=planned.repetition)
+            rec.flush()
+            _hold(rec, station.clock, interlocks.hold_s)
+        except PauseRequested:
+            _pause(rec, station, run)
+            position = first_step_of(plan, run.checkpoint)
+            source.output_enabled = True
+
+
+def _hold(rec: Recorder, clock: Clock, hold_s: float) -> None:
+    """Wait ``hold_s`` station seconds, still obeying abort (a pause waits its turn)."""
+    until = clock.now() + timedelta(seconds=hold_s)
+    while clock.now() < until:
+        sleep_until(clock, min(until, clock.now() + timedelta(seconds=BATCH_WALL_S
+                                                               * clock.acceleration)))
+        try:
+            rec.flush()
+        except PauseRequested:
+            return
+
+
+def _pause(rec: Recorder, station: Station, run: Run) -> None:
+    """Coils safe, wait for resume (or abort); the interrupted repetition starts again."""
+    station.safe_state()
+    repetition = run.checkpoint  # the first repetition not yet complete
+    _abandon(rec.session, run, from_repetition=repetition,
+             note="interrupted by a pause; the repetition was recorded again")
+    transition(rec.session, run, RunState.paused)
+    rec.event("paused", f"paused by the operator in repetition {repetition + 1}; coils "
+              "de-energised", repetition=repetition)
+    rec.session.commit()
+    while True:
+        time.sleep(BATCH_WALL_S)
+        try:
+            rec.flush()  # heartbeat; raises RunAborted on abort
+        except PauseRequested:
+            continue
+        break
+    transition(rec.session, run, RunState.running)
+    rec.event("resumed", f"resumed by the operator at repetition {run.checkpoint + 1}",
+              repetition=run.checkpoint)
+    rec.session.commit()
+
+
+def _claim(session: Session, run_id: int) -> Run | None:
+    """The queued run, now running on this worker; None if it is not queued."""
+    run = session.get(Run, run_id)
+    if run is None or run.state != RunState.queued:
+        return None
+    resuming = bool(run.steps)
+    transition(session, run, RunState.running)
+    run.worker = worker_identity()
+    run.heartbeat_at = utcnow()
+    run.started_at = run.started_at or utcnow()
+    if resuming:
+        _abandon(session, run, from_repetition=run.checkpoint,
+                 note="interrupted when its worker stopped; the repetition was recorded again")
+    session.commit()
+    return run
 
 
 def acquire(
     sessions: sessionmaker[Session], run_id: int, open_station: Callable[[], Station]
 ) -> RunState:
-    """Carry out the run's sequence on the station; returns the state the run ends in."""
+    """Carry out (or resume) the run's sequence; returns the state the run ends in."""
     with sessions() as session:
         run = session.get(Run, run_id)
         if run is None or run.state != RunState.queued:
             return run.state if run else RunState.failed  # done already, or never was
-        transition(session, run, RunState.running)
-        run.started_at = utcnow()
-        session.commit()
-        plan = plan_coil_constant(
-            current_a=run.parameters["current_a"], repetitions=run.parameters["repetitions"]
-        )
-        clock = None
-        try:
-            with open_station() as station:  # leaving it, always: coils in the safe state
-                clock = station.clock
+        with StationLock(run.station, timeout=LOCK_WAIT_S) as lock:
+            if not lock.held:
+                raise RuntimeError(f"station {run.station} is busy: its lock stayed taken")
+            session.expire_all()
+            run = _claim(session, run_id)
+            if run is None:
+                return session.get(Run, run_id).state
+            return _acquire_claimed(session, run, open_station)
+
+
+def _acquire_claimed(session: Session, run: Run, open_station: Callable[[], Station]
+                     ) -> RunState:
+    plan = plan_coil_constant(
+        current_a=run.parameters["current_a"], repetitions=run.parameters["repetitions"]
+    )
+    clock: Clock | None = None
+    rec: Recorder | None = None
+    try:
+        with open_station() as station:  # leaving it, always: coils in the safe state
+            clock = station.clock
+            rec = Recorder(session, run, clock)
+            if run.resumes:
+                rec.event("resumed", f"resumed at repetition {run.checkpoint + 1} after "
+                          "its worker stopped", repetition=run.checkpoint)
+            elif run.checkpoint == 0 and not run.steps:
                 run.started_at = clock.now()
-                if run.axis.name not in station.current_sources:
-                    raise RuntimeError(
-                        f"station {station.name!r} has no current source for axis {run.axis.name}"
-                    )
-                source = station.current_sources[run.axis.name]
-                source.current_setpoint_a = 0.0
-                source.output_enabled = True
-                for index, step in enumerate(plan):
-                    _record_step(session, station, run, index, step)
-                    run.progress = (index + 1) / len(plan)
-                    session.commit()
-        except RunAborted as exc:
-            session.rollback()
-            transition(session, run, RunState.aborted, error=str(exc))
-            run.finished_at = clock.now()
-            session.commit()
-            return run.state
-        except Exception as exc:
-            log.exception("run %s failed during acquisition", run_id)
-            session.rollback()
-            transition(session, run, RunState.failed, error=f"acquisition failed: {exc}")
-            run.finished_at = clock.now() if clock else utcnow()
-            session.commit()
-            return run.state
-        transition(session, run, RunState.acquired)
-        run.finished_at = clock.now()
+            if run.axis.name not in station.current_sources:
+                raise RuntimeError(
+                    f"station {station.name!r} has no current source for axis {run.axis.name}"
+                )
+            _carry_out(rec, station, run, plan)
+    except RunAborted as exc:
+        return _finish(session, run, clock, rec, RunState.aborted, str(exc))
+    except Exception as exc:
+        log.exception("run %s failed during acquisition", run.id)
+        return _finish(session, run, clock, rec, RunState.failed, f"acquisition failed: {exc}")
+    return _finish(session, run, clock, rec, RunState.acquired)
+
+
+def _finish(session: Session, run: Run, clock: Clock | None, rec: Recorder | None,
+            state: RunState, error: str | None = None) -> RunState:
+    """End the run in ``state``, keeping every sample that reached the buffer."""
+    try:
+        if rec is not None:
+            rec.write_pending()
         session.commit()
-        return run.state
+    except Exception:  # the buffer is lost, what was committed before is kept
+        log.exception("run %s: the last batch could not be written", run.id)
+        session.rollback()
+    for step in run.steps:
+        if step.status == StepStatus.recording:
+            step.status = StepStatus.abandoned
+            step.note = f"the run ended during the step ({state})"
+    transition(session, run, state, error=error)
+    run.finished_at = clock.now() if clock else utcnow()
+    session.commit()
+    return run.state
 
 
-def recover_station(
-    sessions: sessionmaker[Session], station_name: str, open_station: Callable[[], Station]
-) -> list[int]:
-    """When a station worker starts: put the instruments in the safe state, and fail the
-    runs a stopped worker left running on this station (their data is kept).
-
-    Returns the ids of the runs it failed.
-    """
+def _safe(open_station: Callable[[], Station]) -> str:
     try:
         with open_station():
             pass  # leaving the block is what makes the station safe
-        safe = "the coils were de-energised when it restarted"
-    except Exception as exc:  # the runs are still failed; the message says what is unknown
-        log.exception("station %s: could not reach the instruments at start", station_name)
-        safe = f"the instruments could not be reached when it restarted ({exc})"
-    with sessions() as session:
-        orphans = session.scalars(
-            select(Run).where(Run.station == station_name, Run.state == RunState.running)
-        ).all()
-        for run in orphans:
-            transition(session, run, RunState.failed,
-                       error=f"the station worker stopped during acquisition; {safe}; "
-                             "the data recorded until then is kept")
-            run.finished_at = utcnow()
-        session.commit()
-        return [run.id for run in orphans]
+        return "its coils were de-energised"
+    except Exception as exc:  # the message says what is unknown
+        log.exception("could not reach the station's instruments")
+        return f"its instruments could not be reached ({exc})"
+
+
+def guard_station(
+    sessions: sessionmaker[Session], station_name: str, open_station: Callable[[], Station]
+) -> list[int]:
+    """Check once that the runs this station has running are alive.
+
+    A run marked running or paused whose station lock is free lost its worker: make the
+    coils safe, then queue it again to resume from its checkpoint (or fail it after
+    :data:`MAX_RESUMES`). Returns the ids of the runs to dispatch again.
+    """
+    with StationLock(station_name) as lock:
+        if not lock.held:
+            return []  # an acquisition is alive and holds the station
+        with sessions() as session:
+            orphans = session.scalars(
+                select(Run).where(Run.station == station_name, Run.state.in_(ALIVE_STATES))
+            ).all()
+            if not orphans:
+                return []
+            safe = _safe(open_station)
+            requeued = []
+            for run in orphans:
+                message = f"the station worker stopped during acquisition; {safe}"
+                session.add(RunEvent(run_id=run.id, time=utcnow(), kind="worker_lost",
+                                     message=message, repetition=run.checkpoint))
+                if run.abort_requested_at is not None:
+                    transition(session, run, RunState.aborted,
+                               error=f"aborted by the operator; {message}")
+                    run.finished_at = utcnow()
+                    continue
+                if run.resumes >= MAX_RESUMES:
+                    transition(session, run, RunState.failed,
+                               error=f"{message}; not resumed, it had been resumed "
+                                     f"{run.resumes} times already; the data recorded until "
+                                     "then is kept")
+                    run.finished_at = utcnow()
+                    continue
+                transition(session, run, RunState.queued)
+                run.resumes += 1
+                run.pause_requested_at = None
+                requeued.append(run.id)
+            session.commit()
+            return requeued
+
+
+def guard_forever(
+    sessions: sessionmaker[Session], station_name: str, open_station: Callable[[], Station],
+    dispatch: Callable[[int], None], stop: Callable[[], bool] = lambda: False,
+) -> None:
+    """The station guard loop (a daemon thread of the station worker's main process)."""
+    while not stop():
+        try:
+            for run_id in guard_station(sessions, station_name, open_station):
+                dispatch(run_id)
+        except Exception:  # the guard must outlive a database hiccup
+            log.exception("station guard %s: check failed", station_name)
+        time.sleep(GUARD_PERIOD_S)

@@ -2,7 +2,16 @@ from datetime import datetime
 from enum import StrEnum
 from typing import Any
 
-from sqlalchemy import JSON, BigInteger, ForeignKey, Index, Integer, String, UniqueConstraint
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    ForeignKey,
+    Index,
+    Integer,
+    String,
+    Text,
+    UniqueConstraint,
+)
 from sqlalchemy.orm import Mapped, mapped_column, relationship
 
 from gausslab.auth.models import User
@@ -14,6 +23,7 @@ class RunState(StrEnum):
     draft = "draft"
     queued = "queued"
     running = "running"
+    paused = "paused"
     acquired = "acquired"
     solving = "solving"
     solved = "solved"
@@ -46,11 +56,19 @@ class Run(Base):
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
     # Set by an operator; the station worker stops at its next reading.
     abort_requested_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    # Set by an operator; the station worker pauses at its next reading, cleared to resume.
+    pause_requested_at: Mapped[datetime | None] = mapped_column(UTCDateTime())
+    # Repetitions completed: a resumed or paused run restarts at this repetition.
+    checkpoint: Mapped[int] = mapped_column(default=0, server_default="0")
+    resumes: Mapped[int] = mapped_column(default=0, server_default="0")  # after a lost worker
+    heartbeat_at: Mapped[datetime | None] = mapped_column(UTCDateTime())  # last batch written
+    worker: Mapped[str | None] = mapped_column(String(200))  # "host:pid" acquiring it
 
     coil_system: Mapped[CoilSystem] = relationship()
     axis: Mapped[CoilAxis] = relationship()
     operator: Mapped[User] = relationship()
     steps: Mapped[list["RunStep"]] = relationship(order_by="RunStep.index")
+    events: Mapped[list["RunEvent"]] = relationship(order_by="RunEvent.id", viewonly=True)
     result: Mapped["Result | None"] = relationship(back_populates="run")
 
     @property
@@ -66,8 +84,19 @@ class Run(Base):
         return self.result.certificate if self.result else None
 
 
+class StepStatus(StrEnum):
+    recording = "recording"
+    complete = "complete"
+    # Interrupted (pause, interlock, lost worker) and repeated: kept, never used in a solve.
+    abandoned = "abandoned"
+
+
 class RunStep(Base):
-    """One excitation step as it was carried out (the segmentation schedule)."""
+    """One excitation step as it was carried out (the segmentation schedule).
+
+    A step that was repeated keeps its row and samples as ``abandoned`` with the reason in
+    ``note``; the repeat is a new row with the next ``index``.
+    """
 
     __tablename__ = "run_steps"
     __table_args__ = (UniqueConstraint("run_id", "index"),)
@@ -79,13 +108,35 @@ class RunStep(Base):
     commanded_current_a: Mapped[float]
     started_at: Mapped[datetime] = mapped_column(UTCDateTime())
     ended_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    status: Mapped[StepStatus] = mapped_column(
+        String(20), default=StepStatus.recording, server_default="complete"
+    )
+    note: Mapped[str | None] = mapped_column(Text)
+
+
+class RunEvent(Base):
+    """Something that happened during acquisition: interlock, pause, resume; append-only."""
+
+    __tablename__ = "run_events"
+    __table_args__ = (Index("ix_run_events_run_id_id", "run_id", "id"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
+    time: Mapped[datetime] = mapped_column(UTCDateTime())  # station (UTC) time
+    kind: Mapped[str] = mapped_column(String(40))
+    message: Mapped[str] = mapped_column(Text)
+    step: Mapped[int | None]
+    repetition: Mapped[int | None]
 
 
 class Sample(Base):
     """One raw reading of a time record; never updated or deleted."""
 
     __tablename__ = "samples"
-    __table_args__ = (Index("ix_samples_run_id_id", "run_id", "id"),)
+    __table_args__ = (
+        Index("ix_samples_run_id_id", "run_id", "id"),
+        Index("ix_samples_run_id_channel_time", "run_id", "channel", "time"),
+    )
 
     # BIGINT on PostgreSQL; SQLite autoincrements only an INTEGER primary key.
     id: Mapped[int] = mapped_column(BigInteger().with_variant(Integer(), "sqlite"), primary_key=True)

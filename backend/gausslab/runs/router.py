@@ -5,7 +5,14 @@ from fastapi import APIRouter, Query, status
 from gausslab.deps import CurrentUser, Operator, SessionDep
 from gausslab.pagination import Page, Paging, paginate
 from gausslab.runs import service
-from gausslab.runs.schemas import CoilConstantRunCreate, RunRead, SamplePage, SampleRead
+from gausslab.runs.schemas import (
+    CoilConstantRunCreate,
+    RunEventRead,
+    RunRead,
+    RunStepRead,
+    SamplePage,
+    SampleRead,
+)
 from gausslab.settings import get_settings
 from workers import dispatch
 
@@ -27,6 +34,35 @@ def start_run(session: SessionDep, user: Operator, data: CoilConstantRunCreate) 
 def abort_run(session: SessionDep, user: Operator, run_id: int) -> RunRead:
     """Abort a queued or running run; the coils are de-energised and the data kept."""
     return RunRead.model_validate(service.request_abort(session, run_id, actor=user))
+
+
+@router.post("/{run_id}/pause")
+def pause_run(session: SessionDep, user: Operator, run_id: int) -> RunRead:
+    """Pause a running run: the coils are de-energised and the current repetition is
+    recorded again on resume."""
+    return RunRead.model_validate(service.request_pause(session, run_id, actor=user))
+
+
+@router.post("/{run_id}/resume")
+def resume_run(session: SessionDep, user: Operator, run_id: int) -> RunRead:
+    """Resume a paused run from its last complete repetition."""
+    return RunRead.model_validate(service.request_resume(session, run_id, actor=user))
+
+
+@router.get("/{run_id}/steps")
+def get_steps(session: SessionDep, _: CurrentUser, run_id: int) -> list[RunStepRead]:
+    """The steps as carried out, repeated ones included (``abandoned``, with the reason)."""
+    return [RunStepRead.model_validate(s) for s in service.get_run(session, run_id).steps]
+
+
+@router.get("/{run_id}/events")
+def get_events(
+    session: SessionDep, _: CurrentUser, run_id: int,
+    after_id: Annotated[int, Query(ge=0)] = 0,
+) -> list[RunEventRead]:
+    """What happened during acquisition: interlocks, pauses, resumes, lost workers."""
+    return [RunEventRead.model_validate(e)
+            for e in service.events_after(session, run_id, after_id=after_id)]
 
 
 @router.get("")

@@ -1,10 +1,31 @@
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from gausslab.certificates.schemas import CertificateRead
-from gausslab.runs.models import Procedure, RunState
+from gausslab.runs.models import Procedure, RunState, StepStatus
+
+
+class InterlockSettings(BaseModel):
+    """When acquisition holds and repeats a step, or stops."""
+
+    min_quality: int = Field(default=50, ge=0, le=99,
+                             description="lowest acceptable magnetometer quality number")
+    disturbance_nt: float = Field(
+        default=20.0, gt=0,
+        description="largest spread of a step's readings after its dead band, nT; more is an "
+        "ambient disturbance: hold, then repeat the step",
+    )
+    current_tolerance: float = Field(
+        default=0.01, gt=0, le=0.5,
+        description="allowed |measured − commanded| current as a fraction of the commanded "
+        "current (plus 1 mA); beyond it, or beyond the axis limit, the run stops",
+    )
+    max_repeats: int = Field(default=3, ge=0, le=20,
+                             description="repeats of one step before the run fails")
+    hold_s: float = Field(default=20.0, ge=0, le=3600,
+                          description="station seconds to hold before repeating a step")
 
 
 class CoilConstantRunCreate(BaseModel):
@@ -22,6 +43,7 @@ class CoilConstantRunCreate(BaseModel):
         description="exclude a repetition whose ambient field, read in the zero steps around "
         "it, varies by more than this (nT); null: keep every repetition",
     )
+    interlocks: InterlockSettings = Field(default_factory=InterlockSettings)
 
     @model_validator(mode="after")
     def _dead_band_inside_dwell(self) -> "CoilConstantRunCreate":
@@ -40,6 +62,19 @@ class RunStepRead(BaseModel):
     commanded_current_a: float
     started_at: datetime
     ended_at: datetime
+    status: StepStatus
+    note: str | None
+
+
+class RunEventRead(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    time: datetime = Field(description="station time (UTC)")
+    kind: str = Field(examples=["ambient_disturbance", "magnetometer_quality", "paused",
+                                "resumed", "worker_lost"])
+    message: str
+    step: int | None
+    repetition: int | None
 
 
 class ResultRead(BaseModel):
@@ -73,6 +108,11 @@ class RunRead(BaseModel):
     started_at: datetime | None
     finished_at: datetime | None
     abort_requested_at: datetime | None
+    pause_requested_at: datetime | None
+    checkpoint: int = Field(description="repetitions completed")
+    resumes: int = Field(description="times the run was resumed after losing its worker")
+    heartbeat_at: datetime | None = Field(description="last batch written by the station")
+    worker: str | None = Field(description="host:pid of the process that acquired it last")
     result: ResultRead | None
     certificate: CertificateRead | None
 
@@ -89,3 +129,64 @@ class SampleRead(BaseModel):
 class SamplePage(BaseModel):
     items: list[SampleRead]
     next_after_id: int = Field(description="pass as after_id to get the samples that follow")
+
+
+class RecordImportForm(BaseModel):
+    """The form fields of a time-record import (the files come alongside)."""
+
+    procedure: Literal[Procedure.coil_constant] = Procedure.coil_constant
+    coil_system_id: int
+    axis: str = Field(min_length=1, max_length=10, examples=["X"])
+    current_a: float = Field(gt=0, description="magnitude of the +I and −I steps, A")
+    dead_band_s: float = Field(
+        default=3.0, ge=0.0, description="settling time dropped after each detected switch, s"
+    )
+    drift_limit_nt: float | None = Field(
+        default=20.0, gt=0,
+        description="exclude a repetition whose ambient field varies by more than this (nT); "
+        "empty: keep every repetition",
+    )
+    max_gap_s: float = Field(
+        default=1.0, ge=0.0,
+        description="separate logs: largest time difference to the nearest reading merged "
+        "onto a magnetometer reading, s",
+    )
+    shunt_ohm: float | None = Field(
+        default=None, gt=0, description="shunt resistance, Ω, for current_a = voltage_v / R"
+    )
+    level_tolerance_a: float | None = Field(
+        default=None, gt=0,
+        description="a reading belongs to a level (0, +I, −I) within this many A; "
+        "default 10 % of current_a",
+    )
+    min_step_samples: int = Field(
+        default=3, ge=1, description="fewest readings at one level that make a step"
+    )
+
+    @field_validator("drift_limit_nt", "shunt_ohm", "level_tolerance_a", mode="before")
+    @classmethod
+    def _empty_is_none(cls, value: Any) -> Any:
+        return None if value == "" else value
+
+
+class ChannelRecordRead(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    channel: str
+    n_samples: int = Field(description="stored samples of the channel in the range")
+    decimated: bool = Field(
+        description="true: each time bucket kept its first, lowest, highest and last sample"
+    )
+    time: list[datetime]
+    value: list[float]
+
+
+class RecordRead(BaseModel):
+    """A run's time record for plotting: at most max_points points per channel."""
+
+    model_config = ConfigDict(from_attributes=True)
+    run_id: int
+    start: datetime | None
+    end: datetime | None
+    max_points: int
+    buckets: int = Field(description="equal time buckets between start and end (decimation)")
+    channels: list[ChannelRecordRead]

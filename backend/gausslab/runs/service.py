@@ -9,7 +9,7 @@ from gausslab.db import utcnow
 from gausslab.errors import Conflict, Invalid, NotFound
 from gausslab.hardware.gsm19 import RANGE_NT
 from gausslab.lab.models import CoilSystem
-from gausslab.runs.models import Run, RunState, Sample
+from gausslab.runs.models import Run, RunEvent, RunState, Sample
 from gausslab.runs.schemas import CoilConstantRunCreate
 
 # The ambient field assumed for the range check until sites carry their own ambient vector.
@@ -75,22 +75,52 @@ def transition(session: Session, run: Run, state: RunState, *, error: str | None
         run.error = error
 
 
-ABORTABLE_STATES = {RunState.draft, RunState.queued, RunState.running}
+ABORTABLE_STATES = {RunState.draft, RunState.queued, RunState.running, RunState.paused}
 
 
 def request_abort(session: Session, run_id: int, *, actor: User) -> Run:
     """Stop a run: a queued one at once, a running one at the station's next reading."""
     run = get_run(session, run_id)
     if run.state not in ABORTABLE_STATES:
-        raise Conflict(f"run {run_id} is {run.state}; only a queued or running run can be aborted")
+        raise Conflict(
+            f"run {run_id} is {run.state}; only a queued, running or paused run can be aborted"
+        )
     run.abort_requested_at = run.abort_requested_at or utcnow()
-    if run.state == RunState.running:
+    if run.state in (RunState.running, RunState.paused):
         audit.record(session, actor=actor, action="abort_requested", entity=run)
     else:  # nothing is energised yet
         transition(session, run, RunState.aborted, error="aborted before it started",
                    actor=actor)
         run.finished_at = utcnow()
     return run
+
+
+def request_pause(session: Session, run_id: int, *, actor: User) -> Run:
+    """Pause a running run at the station's next batch: coils safe, the repetition redone."""
+    run = get_run(session, run_id)
+    if run.state != RunState.running:
+        raise Conflict(f"run {run_id} is {run.state}; only a running run can be paused")
+    if run.pause_requested_at is None:
+        run.pause_requested_at = utcnow()
+        audit.record(session, actor=actor, action="pause_requested", entity=run)
+    return run
+
+
+def request_resume(session: Session, run_id: int, *, actor: User) -> Run:
+    """Resume a paused run (or withdraw a pause request not yet carried out)."""
+    run = get_run(session, run_id)
+    if run.pause_requested_at is None or run.state not in (RunState.running, RunState.paused):
+        raise Conflict(f"run {run_id} is {run.state} and not paused; nothing to resume")
+    run.pause_requested_at = None
+    audit.record(session, actor=actor, action="resume_requested", entity=run)
+    return run
+
+
+def events_after(session: Session, run_id: int, *, after_id: int = 0) -> list[RunEvent]:
+    get_run(session, run_id)
+    query = (select(RunEvent).where(RunEvent.run_id == run_id, RunEvent.id > after_id)
+             .order_by(RunEvent.id))
+    return list(session.scalars(query))
 
 
 def runs_query():

@@ -9,7 +9,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from gausslab import __version__
 from gausslab.db import utcnow
-from gausslab.runs.models import Result, Run, RunState, Sample
+from gausslab.runs.models import Result, Run, RunState, Sample, StepStatus
 from gausslab.runs.service import transition
 from gausslab.science.coil_constant import solve_coil_constant_sequence
 from gausslab.science.gum import certificate_coverage_factor
@@ -18,10 +18,10 @@ from gausslab.science.timerecords import segment_by_schedule, step_statistics
 log = logging.getLogger(__name__)
 
 
-def _channel(session: Session, run_id: int, channel: str, t0: datetime):
+def _channel(session: Session, run_id: int, channel: str, t0: datetime, steps: list[int]):
     rows = session.execute(
         select(Sample.time, Sample.value)
-        .where(Sample.run_id == run_id, Sample.channel == channel)
+        .where(Sample.run_id == run_id, Sample.channel == channel, Sample.step.in_(steps))
         .order_by(Sample.time)
     ).all()
     time_s = np.array([(t - t0).total_seconds() for t, _ in rows])
@@ -29,16 +29,19 @@ def _channel(session: Session, run_id: int, channel: str, t0: datetime):
 
 
 def solve_coil_constant(session: Session, run: Run) -> Result:
-    steps = run.steps
+    # Steps interrupted and recorded again (pause, interlock, lost worker) are kept in the
+    # record but never solved: each planned step counts once.
+    steps = [s for s in run.steps if s.status == StepStatus.complete]
+    abandoned = [s for s in run.steps if s.status == StepStatus.abandoned]
     if not steps:
-        raise ValueError("the run recorded no steps")
+        raise ValueError("the run recorded no complete steps")
     t0 = steps[0].started_at
     start_s = np.array([(s.started_at - t0).total_seconds() for s in steps])
     end_s = np.array([(s.ended_at - t0).total_seconds() for s in steps])
     dead_band_s = run.parameters["dead_band_s"]
 
     def step_means(channel: str):
-        time_s, values = _channel(session, run.id, channel, t0)
+        time_s, values = _channel(session, run.id, channel, t0, [s.index for s in steps])
         index = segment_by_schedule(time_s=time_s, step_start_s=start_s, step_end_s=end_s,
                                     dead_band_s=dead_band_s)
         return step_statistics(time_s=time_s, values=values, step_index=index,
@@ -83,6 +86,7 @@ def solve_coil_constant(session: Session, run: Run) -> Result:
             "excluded": [[int(r), str(why)] for r, why in solved.excluded],
             "samples_per_step": field.count.tolist(),
             "steps_without_readings": np.flatnonzero(~measured).tolist(),
+            "abandoned_steps": [[s.index, s.note or ""] for s in abandoned],
         },
         software_version=__version__,
     )

@@ -314,6 +314,67 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/runs/{run_id}/events": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Events
+         * @description What happened during acquisition: interlocks, pauses, resumes, lost workers.
+         */
+        get: operations["get_events_api_v1_runs__run_id__events_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/runs/{run_id}/pause": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Pause Run
+         * @description Pause a running run: the coils are de-energised and the current repetition is
+         *     recorded again on resume.
+         */
+        post: operations["pause_run_api_v1_runs__run_id__pause_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/runs/{run_id}/resume": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Resume Run
+         * @description Resume a paused run from its last complete repetition.
+         */
+        post: operations["resume_run_api_v1_runs__run_id__resume_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/runs/{run_id}/samples": {
         parameters: {
             query?: never;
@@ -326,6 +387,26 @@ export interface paths {
          * @description The time record in insertion order; poll with ``after_id`` for live updates.
          */
         get: operations["get_samples_api_v1_runs__run_id__samples_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/runs/{run_id}/steps": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Steps
+         * @description The steps as carried out, repeated ones included (``abandoned``, with the reason).
+         */
+        get: operations["get_steps_api_v1_runs__run_id__steps_get"];
         put?: never;
         post?: never;
         delete?: never;
@@ -562,6 +643,7 @@ export interface components {
              * @default 20
              */
             dwell_s: number;
+            interlocks?: components["schemas"]["InterlockSettings"];
             /**
              * Procedure
              * @default coil_constant
@@ -717,6 +799,42 @@ export interface components {
             model: string;
             /** Serial */
             serial: string;
+        };
+        /**
+         * InterlockSettings
+         * @description When acquisition holds and repeats a step, or stops.
+         */
+        InterlockSettings: {
+            /**
+             * Current Tolerance
+             * @description allowed |measured − commanded| current as a fraction of the commanded current (plus 1 mA); beyond it, or beyond the axis limit, the run stops
+             * @default 0.01
+             */
+            current_tolerance: number;
+            /**
+             * Disturbance Nt
+             * @description largest spread of a step's readings after its dead band, nT; more is an ambient disturbance: hold, then repeat the step
+             * @default 20
+             */
+            disturbance_nt: number;
+            /**
+             * Hold S
+             * @description station seconds to hold before repeating a step
+             * @default 20
+             */
+            hold_s: number;
+            /**
+             * Max Repeats
+             * @description repeats of one step before the run fails
+             * @default 3
+             */
+            max_repeats: number;
+            /**
+             * Min Quality
+             * @description lowest acceptable magnetometer quality number
+             * @default 50
+             */
+            min_quality: number;
         };
         /** MagnetometerReading */
         MagnetometerReading: {
@@ -968,6 +1086,32 @@ export interface components {
          * @enum {string}
          */
         Role: "admin" | "technician" | "reviewer" | "signer" | "auditor";
+        /** RunEventRead */
+        RunEventRead: {
+            /** Id */
+            id: number;
+            /**
+             * Kind
+             * @example ambient_disturbance
+             * @example magnetometer_quality
+             * @example paused
+             * @example resumed
+             * @example worker_lost
+             */
+            kind: string;
+            /** Message */
+            message: string;
+            /** Repetition */
+            repetition: number | null;
+            /** Step */
+            step: number | null;
+            /**
+             * Time
+             * Format: date-time
+             * @description station time (UTC)
+             */
+            time: string;
+        };
         /** RunRead */
         RunRead: {
             /** Abort Requested At */
@@ -977,6 +1121,11 @@ export interface components {
             /** Axis Name */
             axis_name: string;
             certificate: components["schemas"]["CertificateRead"] | null;
+            /**
+             * Checkpoint
+             * @description repetitions completed
+             */
+            checkpoint: number;
             /** Coil System Id */
             coil_system_id: number;
             /**
@@ -988,6 +1137,11 @@ export interface components {
             error: string | null;
             /** Finished At */
             finished_at: string | null;
+            /**
+             * Heartbeat At
+             * @description last batch written by the station
+             */
+            heartbeat_at: string | null;
             /** Id */
             id: number;
             /** Operator Email */
@@ -996,21 +1150,55 @@ export interface components {
             parameters: {
                 [key: string]: unknown;
             };
+            /** Pause Requested At */
+            pause_requested_at: string | null;
             procedure: components["schemas"]["Procedure"];
             /** Progress */
             progress: number;
             result: components["schemas"]["ResultRead"] | null;
+            /**
+             * Resumes
+             * @description times the run was resumed after losing its worker
+             */
+            resumes: number;
             /** Started At */
             started_at: string | null;
             state: components["schemas"]["RunState"];
             /** Station */
             station: string;
+            /**
+             * Worker
+             * @description host:pid of the process that acquired it last
+             */
+            worker: string | null;
         };
         /**
          * RunState
          * @enum {string}
          */
-        RunState: "draft" | "queued" | "running" | "acquired" | "solving" | "solved" | "reviewed" | "approved" | "aborted" | "failed";
+        RunState: "draft" | "queued" | "running" | "paused" | "acquired" | "solving" | "solved" | "reviewed" | "approved" | "aborted" | "failed";
+        /** RunStepRead */
+        RunStepRead: {
+            /** Commanded Current A */
+            commanded_current_a: number;
+            /**
+             * Ended At
+             * Format: date-time
+             */
+            ended_at: string;
+            /** Index */
+            index: number;
+            /** Note */
+            note: string | null;
+            /** Repetition */
+            repetition: number;
+            /**
+             * Started At
+             * Format: date-time
+             */
+            started_at: string;
+            status: components["schemas"]["StepStatus"];
+        };
         /** SamplePage */
         SamplePage: {
             /** Items */
@@ -1037,6 +1225,11 @@ export interface components {
             /** Value */
             value: number;
         };
+        /**
+         * StepStatus
+         * @enum {string}
+         */
+        StepStatus: "recording" | "complete" | "abandoned";
         /** Token */
         Token: {
             /** Access Token */
@@ -2065,6 +2258,182 @@ export interface operations {
             };
         };
     };
+    get_events_api_v1_runs__run_id__events_get: {
+        parameters: {
+            query?: {
+                after_id?: number;
+            };
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunEventRead"][];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    pause_run_api_v1_runs__run_id__pause_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    resume_run_api_v1_runs__run_id__resume_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
     get_samples_api_v1_runs__run_id__samples_get: {
         parameters: {
             query?: {
@@ -2088,6 +2457,64 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["SamplePage"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    get_steps_api_v1_runs__run_id__steps_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunStepRead"][];
                 };
             };
             /** @description Not logged in */
