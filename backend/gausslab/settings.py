@@ -7,7 +7,7 @@ from pydantic import model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 # Demo/test only: anything else must set GAUSSLAB_SECRET_KEY.
-INSECURE_DEFAULT_SECRET = "insecure-demo-secret-change-me"
+INSECURE_DEFAULT_SECRET = "insecure-demo-secret-change-me-before-use"  # >= 32 bytes for HS256
 REPO_ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_DATA_DIR = REPO_ROOT / "var"
 

@@ -168,6 +168,9 @@ def _record_step(rec: Recorder, station: Station, run: Run, index: int, planned:
                  interlocks: InterlockSettings) -> None:
     """Switch to the step's current and sample until its dwell time has passed."""
     source = station.current_sources[run.axis.name]
+    # Readings still queued were taken before the switch; dropping them first (not after
+    # the switch) means a slow switch cannot cost readings of the new step.
+    station.magnetometer.flush()
     source.current_setpoint_a = planned.current_a
     # The step starts once the source has confirmed the setpoint: under an accelerated
     # clock even the command round trip is seconds of station time.
@@ -181,12 +184,15 @@ def _record_step(rec: Recorder, station: Station, run: Run, index: int, planned:
     rec.flush()
     limit_a = source.max_current_a
     tolerance_a = interlocks.current_tolerance * abs(planned.current_a) + 1e-3
+    cycle = timedelta(seconds=station.magnetometer.cycle_s)
     low, high = float("inf"), float("-inf")
-    station.magnetometer.flush()
     try:
         while (reading := station.magnetometer.read_reading()).time < ends:
+            if reading.time < started:
+                continue  # taken before the switch
             current = source.current_a
             rec.add_reading(reading, current, index)
+            last = reading.time + cycle >= ends  # the next reading would fall after the dwell
             if abs(current) > limit_a or abs(current - planned.current_a) > tolerance_a:
                 raise InterlockStop(
                     f"over-current interlock: measured {current:.6f} A with "
@@ -206,13 +212,16 @@ def _record_step(rec: Recorder, station: Station, run: Run, index: int, planned:
                         f"ambient disturbance: the field varied by {high - low:.1f} nT within "
                         f"the step (limit {interlocks.disturbance_nt:g} nT)",
                     )
+            if last:
+                break  # rather than wait a cycle for a reading that would not be used
     except StepInterrupted as exc:
         step.ended_at = station.clock.now()
         _abandon(rec.session, run, step=step, note=f"interlock: {exc}")
         raise
+    # The schedule keeps when the step really ended: the next one starts now.
+    step.ended_at = min(ends, station.clock.now())
     step.status = StepStatus.complete
     rec.flush()
-    sleep_until(station.clock, ends)
 
 
 def _carry_out(rec: Recorder, station: Station, run: Run, plan: list[PlannedStep]) -> None:

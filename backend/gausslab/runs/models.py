@@ -108,8 +108,9 @@ class RunStep(Base):
     commanded_current_a: Mapped[float]
     started_at: Mapped[datetime] = mapped_column(UTCDateTime())
     ended_at: Mapped[datetime] = mapped_column(UTCDateTime())
+    # Acquisition writes "recording" while it samples; imported and older steps are complete.
     status: Mapped[StepStatus] = mapped_column(
-        String(20), default=StepStatus.recording, server_default="complete"
+        String(20), default=StepStatus.complete, server_default="complete"
     )
     note: Mapped[str | None] = mapped_column(Text)
 
