@@ -1,7 +1,8 @@
 """Byte transports injected into the instrument drivers.
 
 A driver only knows the :class:`Transport` protocol, so the same driver runs
-on a real serial port, on a virtual-lab pseudo-terminal, or wrapped in a
+on a real serial port, on a virtual-lab pseudo-terminal, on a serial port
+behind a TCP serial server (``socket://``, ``rfc2217://``), or wrapped in a
 :class:`RecordingTransport` that logs every byte for protocol tests and
 debugging.
 """
@@ -9,6 +10,7 @@ debugging.
 from __future__ import annotations
 
 import logging
+import termios
 import time
 from typing import Literal, Protocol
 
@@ -17,6 +19,10 @@ import serial
 from gausslab.hardware.errors import InstrumentError, InstrumentTimeout
 
 log = logging.getLogger(__name__)
+
+# What a failing port raises: pyserial's own errors, the OS's, and termios.error (not an
+# OSError), e.g. from tcflush on a port whose other end hung up (an unplugged USB adapter).
+_PORT_ERRORS = (serial.SerialException, OSError, termios.error)
 
 
 class Transport(Protocol):
@@ -39,15 +45,25 @@ class Transport(Protocol):
         ...
 
 
+def is_url(port: str) -> bool:
+    """True for a pyserial URL (``scheme://...``), False for a device path."""
+    return "://" in port
+
+
 class SerialTransport:
-    """A serial port (real RS-232/USB adapter or a virtual-lab pty) through pyserial.
+    """A serial port (real RS-232/USB adapter, a virtual-lab pty, or a pyserial URL).
 
     Parameters
     ----------
-    port : device path, e.g. ``/dev/ttyUSB0`` or ``/dev/pts/7``.
-    baudrate : bits per second (ignored by ptys, required by real ports).
+    port : device path, e.g. ``/dev/ttyUSB0`` or ``/dev/pts/7``, or a pyserial URL
+        opened with :func:`serial.serial_for_url`: ``socket://host:port`` (a raw
+        TCP serial server, e.g. a Moxa NPort or ``ser2net``),
+        ``rfc2217://host:port`` (Telnet COM-port control), ``loop://``.
+    baudrate : bits per second (ignored by ptys and ``socket://``, required by
+        real ports and forwarded by ``rfc2217://``).
     exclusive : lock the port (flock) so two processes cannot drive the same
-        instrument at once.
+        instrument at once. Applies to device paths only: a URL is not a local
+        device (a TCP serial server decides itself whom it serves).
     """
 
     # pyserial reconfigures the port (tcsetattr) whenever its timeout changes,
@@ -57,10 +73,16 @@ class SerialTransport:
     def __init__(self, port: str, baudrate: int = 9600, *, exclusive: bool = True) -> None:
         self.port = port
         try:
-            self._serial = serial.Serial(
-                port, baudrate, timeout=self._POLL_S, write_timeout=2.0, exclusive=exclusive
-            )
-        except (serial.SerialException, OSError) as exc:
+            if is_url(port):
+                self._serial = serial.serial_for_url(
+                    port, baudrate, timeout=self._POLL_S, write_timeout=2.0
+                )
+            else:
+                self._serial = serial.Serial(
+                    port, baudrate, timeout=self._POLL_S, write_timeout=2.0, exclusive=exclusive
+                )
+        except (*_PORT_ERRORS, ValueError) as exc:
+            # ValueError: a URL with an unknown scheme or malformed host:port.
             raise InstrumentError(f"cannot open serial port {port}: {exc}") from exc
         # Bytes after the last terminator are kept for the next read_line, so a
         # timeout in the middle of a line does not corrupt the following one.
@@ -70,7 +92,7 @@ class SerialTransport:
         try:
             self._serial.write(data)
             self._serial.flush()
-        except (serial.SerialException, OSError) as exc:
+        except _PORT_ERRORS as exc:
             raise InstrumentError(f"write to {self.port} failed: {exc}") from exc
 
     def read_line(self, timeout: float, terminator: bytes = b"\n") -> bytes:
@@ -91,14 +113,14 @@ class SerialTransport:
                 )
             try:
                 self._buffer += self._serial.read(self._serial.in_waiting or 1)
-            except (serial.SerialException, OSError) as exc:
+            except _PORT_ERRORS as exc:
                 raise InstrumentError(f"read from {self.port} failed: {exc}") from exc
 
     def clear_input(self) -> None:
         self._buffer.clear()
         try:
             self._serial.reset_input_buffer()
-        except (serial.SerialException, OSError) as exc:
+        except _PORT_ERRORS as exc:
             raise InstrumentError(f"clearing input of {self.port} failed: {exc}") from exc
 
     def close(self) -> None:

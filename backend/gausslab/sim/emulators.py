@@ -9,7 +9,10 @@ documented in :mod:`gausslab.hardware.gsm19` and
 Faults for tests (``emulator.fault = ...``, or ``VirtualLab.inject_fault``):
 
 - magnetometer: ``"silent"`` (stops sending), ``"garbage"`` (sends
-  unparseable lines), ``"low_quality"`` (quality number 20);
+  unparseable lines), ``"low_quality"`` (quality number 20), ``"frozen"``
+  (repeats its last line for ever), ``"disconnect"`` (the port vanishes like an
+  unplugged USB adapter: the driver's reads and writes fail; clearing the fault
+  plugs the instrument in again on a *new* ``port``, the driver must reopen);
 - current source: ``"no_response"`` (ignores every command, like a pulled
   cable), ``"garbage"`` (answers every query with junk).
 """
@@ -140,25 +143,57 @@ class _Emulator:
         raise NotImplementedError
 
 
-class GSM19Emulator(_Emulator):
-    """GSM-19 in continuous mode: one line per ``cycle_s`` of simulated time.
+def unplug(emulator: _Emulator) -> None:
+    """Pull the emulator's cable: close its pty and give it a new one.
 
-    Readings are taken on a grid aligned to whole tenths of a second, stamped
-    with the simulated UTC time from ``clock``.
+    The driver's open port then fails with EIO on every read and write, as a
+    USB serial adapter that was unplugged; ``emulator.port`` names the new
+    pty. The new pty is opened before the old one is closed, so it never gets
+    the old one's name. Call from the emulator's thread only.
+    """
+    old, emulator.pty = emulator.pty, PtyPort()
+    old.close()
+
+
+#: GSM-19 emulator modes, as for the driver
+GSM19_MODES = ("continuous", "triggered")
+
+
+class GSM19Emulator(_Emulator):
+    """GSM-19 in continuous mode (one line per ``cycle_s`` of simulated time) or triggered.
+
+    Continuous readings are taken on a grid aligned to whole tenths of a
+    second, stamped with the simulated UTC time from ``clock``. In triggered
+    mode each ``b"T\\r\\n"`` is answered with one reading taken at the
+    trigger's simulated time (truncated to the tenth of a second the line
+    shows); other lines are ignored.
     """
 
-    faults = ("silent", "garbage", "low_quality")
+    faults = ("silent", "garbage", "low_quality", "frozen", "disconnect")
 
-    def __init__(self, world: World, clock: AcceleratedClock, *, cycle_s: float = 3.0) -> None:
+    def __init__(
+        self,
+        world: World,
+        clock: AcceleratedClock,
+        *,
+        cycle_s: float = 3.0,
+        mode: str = "continuous",
+    ) -> None:
         tenths = round(cycle_s * 10)
         if tenths < 1 or not math.isclose(tenths, cycle_s * 10):
             raise ValueError(f"cycle_s must be a multiple of 0.1 s, got {cycle_s!r}")
+        if mode not in GSM19_MODES:
+            raise ValueError(f"mode must be one of {GSM19_MODES}, got {mode!r}")
         super().__init__("magnetometer")
         self.world = world
         self.clock = clock
         self.cycle = timedelta(milliseconds=100 * tenths)
+        self.mode = mode
         self.sent = 0  #: lines written
         self.dropped = 0  #: lines dropped because nobody was reading
+        self.triggers = 0  #: triggers received (triggered mode)
+        self._last_line: bytes | None = None
+        self._unplugged = False
 
     def line(self, t: datetime) -> bytes:
         """Take the reading at ``t`` and format it (exact bytes, CR LF)."""
@@ -170,13 +205,45 @@ class GSM19Emulator(_Emulator):
         text = f"{t:%H%M%S}.{t.microsecond // 100_000} {field_nt:08.2f} {quality:02d}\r\n"
         return text.encode("ascii")
 
+    def _reading_line(self, t: datetime) -> bytes:
+        """The line to send for a reading at ``t`` (the last one again when frozen)."""
+        if self.fault == "frozen" and self._last_line is not None:
+            return self._last_line
+        self._last_line = self.line(t)
+        return self._last_line
+
+    def _plugged(self) -> bool:
+        """Handle the ``"disconnect"`` fault; False while the cable is out."""
+        if self.fault == "disconnect":
+            if not self._unplugged:
+                unplug(self)
+                self._unplugged = True
+            return False
+        self._unplugged = False
+        return True
+
+    def _send(self, line: bytes) -> None:
+        if self.pty.send(line):
+            self.sent += 1
+        else:
+            self.dropped += 1
+
     def _run(self) -> None:
+        if self.mode == "triggered":
+            self._run_triggered()
+        else:
+            self._run_continuous()
+
+    def _run_continuous(self) -> None:
         now = self.clock.now()
         # First tick: the next whole tenth of a second.
         tick = now.replace(microsecond=0) + timedelta(
             microseconds=-(-now.microsecond // 100_000) * 100_000
         )
         while not self._stop.is_set():
+            if not self._plugged():
+                self._stop.wait(0.02)
+                continue
             wall_lag_s = (self.clock.now() - tick).total_seconds() / self.clock.acceleration
             if wall_lag_s < 0:
                 self._stop.wait(-wall_lag_s)
@@ -186,13 +253,29 @@ class GSM19Emulator(_Emulator):
             # after a real suspension (a second or more) are cycles skipped.
             if wall_lag_s > 1.0:
                 tick += int((self.clock.now() - tick) / self.cycle) * self.cycle
-            line = self.line(tick)
+            line = self._reading_line(tick)
             if self.fault != "silent":
-                if self.pty.send(line):
-                    self.sent += 1
-                else:
-                    self.dropped += 1
+                self._send(line)
             tick += self.cycle
+
+    def _run_triggered(self) -> None:
+        pending = b""
+        while not self._stop.is_set():
+            if not self._plugged():
+                pending = b""
+                self._stop.wait(0.02)
+                continue
+            pending += self.pty.receive(timeout=0.02)
+            *lines, pending = pending.split(b"\n")
+            for line in lines:
+                if line.strip() != b"T":
+                    continue
+                now = self.clock.now()
+                self.triggers += 1
+                t = now.replace(microsecond=now.microsecond // 100_000 * 100_000)
+                reply = self._reading_line(t)
+                if self.fault != "silent":
+                    self._send(reply)
 
 
 def format_number(value: float) -> str:
