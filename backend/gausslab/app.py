@@ -15,6 +15,8 @@ from gausslab.certificates.router import router as certificates_router
 from gausslab.deps import SessionDep
 from gausslab.errors import NotFound, document_errors, install_error_handlers
 from gausslab.lab.router import router as lab_router
+from gausslab.runs.live import MESSAGE_MODELS
+from gausslab.runs.live import router as live_router
 from gausslab.runs.router import router as runs_router
 from gausslab.settings import get_settings
 
@@ -49,6 +51,23 @@ def _serve_frontend(app: FastAPI, dist: Path) -> None:
         return FileResponse(index)
 
 
+def document_models(app: FastAPI, models) -> None:
+    """Add models that no JSON endpoint names (stream messages) to the OpenAPI schema."""
+    build = app.openapi
+
+    def openapi():
+        if not app.openapi_schema:
+            schema = build()
+            schemas = schema.setdefault("components", {}).setdefault("schemas", {})
+            for model in models:
+                definition = model.model_json_schema(ref_template="#/components/schemas/{model}")
+                schemas.update(definition.pop("$defs", {}))
+                schemas[model.__name__] = definition
+        return app.openapi_schema
+
+    app.openapi = openapi
+
+
 def create_app() -> FastAPI:
     settings = get_settings()
     app = FastAPI(
@@ -60,8 +79,9 @@ def create_app() -> FastAPI:
     )
     install_error_handlers(app)
     document_errors(app)
-    for router in [_health_router(), auth_router, lab_router, runs_router, certificates_router,
-                   audit_router, calculate_router]:
+    document_models(app, MESSAGE_MODELS)
+    for router in [_health_router(), auth_router, lab_router, runs_router, live_router,
+                   certificates_router, audit_router, calculate_router]:
         app.include_router(router, prefix=API_PREFIX)
     _serve_frontend(app, settings.frontend_dist)
     return app

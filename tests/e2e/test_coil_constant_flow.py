@@ -124,3 +124,24 @@ def test_abort_from_the_run_page(page: Page):
     expect(page.get_by_role("alert")).to_contain_text("Run aborted.", timeout=30_000)
     expect(page.get_by_role("alert")).to_contain_text("The data recorded so far is kept")
     expect(page.get_by_role("button", name="Abort run")).to_have_count(0)
+
+
+def test_live_view_pause_and_resume(page: Page):
+    open_demo_coil_system(page)
+    start_run(page, axis="Y", current_a="0.9", repetitions="50")
+    expect(page).to_have_url(re.compile(r"/runs/\d+$"))
+    step = page.get_by_label("Current step")
+    expect(step).to_contain_text(re.compile(r"Repetition \d+ of 50, step (zero|\+I|−I)"))
+    expect(step).to_contain_text(re.compile(r"left"))
+
+    page.get_by_role("button", name="Pause run").click()
+    expect(page.get_by_role("status")).to_contain_text("paused", timeout=15_000)
+    events = page.get_by_role("log", name="Acquisition events")
+    expect(events).to_contain_text("paused by the operator")
+    expect(events).to_contain_text("coils de-energised")
+
+    page.get_by_role("button", name="Resume run").click()
+    expect(events).to_contain_text("resumed by the operator", timeout=15_000)
+    expect(page.get_by_role("status")).to_contain_text("running")
+    page.get_by_role("button", name="Abort run").click()
+    expect(page.get_by_role("alert")).to_contain_text("Run aborted.", timeout=30_000)

@@ -58,7 +58,7 @@ def queue_run(db_session, demo_system, station: str, **changes):
     operator = db_session.query(User).filter_by(role="technician").first()
     body = {"coil_system_id": demo_system["id"], "axis": "Z", "current_a": 0.6,
             "repetitions": REPETITIONS, "dwell_s": 20} | changes
-    run = service.create_coil_constant_run(
+    run = service.create_run(
         db_session, CoilConstantRunCreate(**body), operator=operator, station=station
     )
     db_session.commit()

@@ -29,8 +29,7 @@ import os
 import socket
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from datetime import timedelta
+from datetime import datetime, timedelta
 
 from sqlalchemy import insert, select
 from sqlalchemy.orm import Session, sessionmaker
@@ -39,9 +38,10 @@ from gausslab.db import utcnow
 from gausslab.hardware.clock import Clock, sleep_until
 from gausslab.hardware.gsm19 import Reading
 from gausslab.hardware.station import Station
-from gausslab.runs.models import Run, RunEvent, RunState, RunStep, Sample, StepStatus
+from gausslab.runs.models import Procedure, Run, RunEvent, RunState, RunStep, Sample, StepStatus
+from gausslab.runs.plans import PlannedStep, first_step_of
 from gausslab.runs.schemas import InterlockSettings
-from gausslab.runs.service import transition
+from gausslab.runs.service import plan_of, transition
 from gausslab.runs.station_lock import StationLock
 
 log = logging.getLogger(__name__)
@@ -77,25 +77,15 @@ class InterlockStop(Exception):
     """An interlock that stops the run (over-current)."""
 
 
-@dataclass(frozen=True)
-class PlannedStep:
-    repetition: int
-    current_a: float
+def current_channel(axis: str, n_axes: int) -> str:
+    """``current_a`` when the run drives one axis, else ``current_X_a`` per axis."""
+    return "current_a" if n_axes == 1 else f"current_{axis}_a"
 
 
-def plan_coil_constant(*, current_a: float, repetitions: int) -> list[PlannedStep]:
-    """Zero, +I, −I per repetition, then a closing zero (labelled with the last repetition)."""
-    steps = [
-        PlannedStep(rep, sign * current_a)
-        for rep in range(repetitions)
-        for sign in (0.0, 1.0, -1.0)
-    ]
-    return [*steps, PlannedStep(repetitions - 1, 0.0)]
-
-
-def first_step_of(plan: list[PlannedStep], repetition: int) -> int:
-    """Index in ``plan`` where ``repetition`` starts (``len(plan)`` when past the end)."""
-    return next((i for i, s in enumerate(plan) if s.repetition >= repetition), len(plan))
+def _measure_current(station: Station, axis: str) -> float:
+    """Over the axis's shunt when the station has an ammeter there, else the source's own."""
+    measure = getattr(station, "measure_current_a", None)
+    return measure(axis) if measure else station.current_sources[axis].current_a
 
 
 def worker_identity() -> str:
@@ -111,13 +101,18 @@ class Recorder:
         self._buffer: list[dict] = []
         self._flushed_at = time.monotonic()
 
-    def add_reading(self, reading: Reading, current_a: float, step: int) -> None:
-        # The current is sampled with the reading: the source holds its setpoint within a
-        # step, and under an accelerated clock "now" drifts far past the reading's instant.
-        for channel, value in (("field_nt", reading.field_nt), ("quality", reading.quality),
-                               ("current_a", current_a)):
-            self._buffer.append({"run_id": self.run.id, "time": reading.time,
-                                 "channel": channel, "value": float(value), "step": step})
+    def add(self, time: datetime, channel: str, value: float, step: int) -> None:
+        self._buffer.append({"run_id": self.run.id, "time": time, "channel": channel,
+                             "value": float(value), "step": step})
+
+    def add_reading(self, reading: Reading, currents_a: dict[str, float], step: int) -> None:
+        """One magnetometer reading with the currents sampled with it. The currents get the
+        reading's time: a source holds its setpoint within a step, and under an accelerated
+        clock "now" drifts far past the reading's instant."""
+        self.add(reading.time, "field_nt", reading.field_nt, step)
+        self.add(reading.time, "quality", reading.quality, step)
+        for axis, current in currents_a.items():
+            self.add(reading.time, current_channel(axis, len(currents_a)), current, step)
         if time.monotonic() - self._flushed_at >= BATCH_WALL_S:
             self.flush()
 
@@ -166,38 +161,38 @@ def _abandon(session: Session, run: Run, *, from_repetition: int | None = None,
 
 def _record_step(rec: Recorder, station: Station, run: Run, index: int, planned: PlannedStep,
                  interlocks: InterlockSettings) -> None:
-    """Switch to the step's current and sample until its dwell time has passed."""
-    source = station.current_sources[run.axis.name]
+    """Switch to the step's currents and sample until its dwell time has passed."""
+    axes = run.axes
     # Readings still queued were taken before the switch; dropping them first (not after
     # the switch) means a slow switch cannot cost readings of the new step.
     station.magnetometer.flush()
-    source.current_setpoint_a = planned.current_a
-    # The step starts once the source has confirmed the setpoint: under an accelerated
+    for axis in axes:
+        station.current_sources[axis].current_setpoint_a = planned.current(axis)
+    # The step starts once the sources have confirmed the setpoints: under an accelerated
     # clock even the command round trip is seconds of station time.
     started = station.clock.now()
     ends = started + timedelta(seconds=run.parameters["dwell_s"])
     settled = started + timedelta(seconds=run.parameters["dead_band_s"])
     step = RunStep(run_id=run.id, index=index, repetition=planned.repetition,
-                   commanded_current_a=planned.current_a, started_at=started, ended_at=ends,
-                   status=StepStatus.recording)
+                   commanded_current_a=planned.current(axes[0]) if len(axes) == 1 else None,
+                   currents={axis: planned.current(axis) for axis in axes},
+                   started_at=started, ended_at=ends, status=StepStatus.recording)
     run.steps.append(step)  # through the collection, so run.steps stays current
     rec.flush()
-    limit_a = source.max_current_a
-    tolerance_a = interlocks.current_tolerance * abs(planned.current_a) + 1e-3
+    fluxgate = station.fluxgate if run.procedure == Procedure.magnetometer else None
     cycle = timedelta(seconds=station.magnetometer.cycle_s)
     low, high = float("inf"), float("-inf")
     try:
         while (reading := station.magnetometer.read_reading()).time < ends:
             if reading.time < started:
                 continue  # taken before the switch
-            current = source.current_a
-            rec.add_reading(reading, current, index)
+            currents = {axis: _measure_current(station, axis) for axis in axes}
+            rec.add_reading(reading, currents, index)
+            if fluxgate is not None:
+                _record_fluxgate(rec, fluxgate, index)
             last = reading.time + cycle >= ends  # the next reading would fall after the dwell
-            if abs(current) > limit_a or abs(current - planned.current_a) > tolerance_a:
-                raise InterlockStop(
-                    f"over-current interlock: measured {current:.6f} A with "
-                    f"{planned.current_a:.6f} A commanded (limit {limit_a:g} A) at step {index}"
-                )
+            for axis, current in currents.items():
+                _check_current(station, axis, current, planned.current(axis), interlocks, index)
             if reading.quality < interlocks.min_quality:
                 raise StepInterrupted(
                     "magnetometer_quality",
@@ -224,12 +219,30 @@ def _record_step(rec: Recorder, station: Station, run: Run, index: int, planned:
     rec.flush()
 
 
+def _check_current(station: Station, axis: str, measured: float, commanded: float,
+                   interlocks: InterlockSettings, index: int) -> None:
+    limit_a = station.current_sources[axis].max_current_a
+    tolerance_a = interlocks.current_tolerance * abs(commanded) + 1e-3
+    if abs(measured) > limit_a or abs(measured - commanded) > tolerance_a:
+        raise InterlockStop(
+            f"over-current interlock: axis {axis} measured {measured:.6f} A with "
+            f"{commanded:.6f} A commanded (limit {limit_a:g} A) at step {index}"
+        )
+
+
+def _record_fluxgate(rec: Recorder, fluxgate, index: int) -> None:
+    """The magnetometer under test, sampled with each scalar reading (its own timestamp)."""
+    fluxgate.flush()
+    reading = fluxgate.read_reading()
+    for component, value in zip("uvw", reading.field_nt):
+        rec.add(reading.time, f"dut_{component}_nt", value, index)
+    rec.add(reading.time, "dut_overload", float(bool(reading.overload)), index)
+
+
 def _carry_out(rec: Recorder, station: Station, run: Run, plan: list[PlannedStep]) -> None:
     """Record the plan from the run's checkpoint to the end, obeying interlocks and pause."""
     interlocks = InterlockSettings.model_validate(run.parameters.get("interlocks", {}))
-    source = station.current_sources[run.axis.name]
-    source.current_setpoint_a = 0.0
-    source.output_enabled = True
+    _energise(station, run)
     position = first_step_of(plan, run.checkpoint)
     next_index = max((s.index for s in run.steps), default=-1) + 1
     repeats = 0
@@ -259,7 +272,15 @@ def _carry_out(rec: Recorder, station: Station, run: Run, plan: list[PlannedStep
         except PauseRequested:
             _pause(rec, station, run)
             position = first_step_of(plan, run.checkpoint)
-            source.output_enabled = True
+            _energise(station, run)
+
+
+def _energise(station: Station, run: Run) -> None:
+    """Outputs of the run's axes on, at 0 A."""
+    for axis in run.axes:
+        source = station.current_sources[axis]
+        source.current_setpoint_a = 0.0
+        source.output_enabled = True
 
 
 def _hold(rec: Recorder, clock: Clock, hold_s: float) -> None:
@@ -334,9 +355,7 @@ def acquire(
 
 def _acquire_claimed(session: Session, run: Run, open_station: Callable[[], Station]
                      ) -> RunState:
-    plan = plan_coil_constant(
-        current_a=run.parameters["current_a"], repetitions=run.parameters["repetitions"]
-    )
+    plan = plan_of(run)
     clock: Clock | None = None
     rec: Recorder | None = None
     try:
@@ -348,10 +367,14 @@ def _acquire_claimed(session: Session, run: Run, open_station: Callable[[], Stat
                           "its worker stopped", repetition=run.checkpoint)
             elif run.checkpoint == 0 and not run.steps:
                 run.started_at = clock.now()
-            if run.axis.name not in station.current_sources:
+            if missing := [a for a in run.axes if a not in station.current_sources]:
                 raise RuntimeError(
-                    f"station {station.name!r} has no current source for axis {run.axis.name}"
+                    f"station {station.name!r} has no current source for axis "
+                    f"{', '.join(missing)}"
                 )
+            if run.procedure == Procedure.magnetometer and station.fluxgate is None:
+                raise RuntimeError(f"station {station.name!r} has no magnetometer under test "
+                                   "(fluxgate) for a magnetometer calibration")
             _carry_out(rec, station, run, plan)
     except RunAborted as exc:
         return _finish(session, run, clock, rec, RunState.aborted, str(exc))

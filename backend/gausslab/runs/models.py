@@ -34,7 +34,10 @@ class RunState(StrEnum):
 
 
 class Procedure(StrEnum):
-    coil_constant = "coil_constant"
+    coil_constant = "coil_constant"  # one axis (thesis Table 8)
+    orthogonality = "orthogonality"  # a pair of axes (Tables 15-17)
+    magnetometer = "magnetometer"  # a tri-axial magnetometer inside the coils (Table 24)
+    ambient_survey = "ambient_survey"  # coils at 0 A: the site's noise (SCIENCE §5)
 
 
 class Run(Base):
@@ -44,7 +47,8 @@ class Run(Base):
     procedure: Mapped[Procedure] = mapped_column(String(40))
     state: Mapped[RunState] = mapped_column(String(20), default=RunState.draft)
     coil_system_id: Mapped[int] = mapped_column(ForeignKey("coil_systems.id"))
-    axis_id: Mapped[int] = mapped_column(ForeignKey("coil_axes.id"))
+    # The axis of a single-axis procedure; the axes of any run are in parameters["axes"].
+    axis_id: Mapped[int | None] = mapped_column(ForeignKey("coil_axes.id"))
     operator_id: Mapped[int] = mapped_column(ForeignKey("users.id"))
     station: Mapped[str] = mapped_column(String(100))
     # The validated sequence parameters the run was started with (procedure specific).
@@ -65,15 +69,20 @@ class Run(Base):
     worker: Mapped[str | None] = mapped_column(String(200))  # "host:pid" acquiring it
 
     coil_system: Mapped[CoilSystem] = relationship()
-    axis: Mapped[CoilAxis] = relationship()
+    axis: Mapped[CoilAxis | None] = relationship()
     operator: Mapped[User] = relationship()
     steps: Mapped[list["RunStep"]] = relationship(order_by="RunStep.index")
     events: Mapped[list["RunEvent"]] = relationship(order_by="RunEvent.id", viewonly=True)
     result: Mapped["Result | None"] = relationship(back_populates="run")
 
     @property
-    def axis_name(self) -> str:
-        return self.axis.name
+    def axis_name(self) -> str | None:
+        return self.axis.name if self.axis is not None else None
+
+    @property
+    def axes(self) -> list[str]:
+        """The coil axes the run drives."""
+        return list(self.parameters.get("axes") or ([self.axis.name] if self.axis else []))
 
     @property
     def operator_email(self) -> str:
@@ -105,7 +114,8 @@ class RunStep(Base):
     run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"))
     index: Mapped[int]
     repetition: Mapped[int]
-    commanded_current_a: Mapped[float]
+    commanded_current_a: Mapped[float | None]  # single-axis procedures
+    currents: Mapped[dict[str, float] | None] = mapped_column(JSON)  # A per axis
     started_at: Mapped[datetime] = mapped_column(UTCDateTime())
     ended_at: Mapped[datetime] = mapped_column(UTCDateTime())
     # Acquisition writes "recording" while it samples; imported and older steps are complete.

@@ -1,12 +1,16 @@
+from datetime import datetime
 from typing import Annotated
 
-from fastapi import APIRouter, Query, status
+from fastapi import APIRouter, File, Form, Query, UploadFile, status
+from fastapi.responses import StreamingResponse
 
 from gausslab.deps import CurrentUser, Operator, SessionDep
 from gausslab.pagination import Page, Paging, paginate
-from gausslab.runs import service
+from gausslab.runs import records, service
 from gausslab.runs.schemas import (
-    CoilConstantRunCreate,
+    RecordImportForm,
+    RecordRead,
+    RunCreate,
     RunEventRead,
     RunRead,
     RunStepRead,
@@ -20,13 +24,32 @@ router = APIRouter(prefix="/runs", tags=["runs"])
 
 
 @router.post("", status_code=status.HTTP_201_CREATED)
-def start_run(session: SessionDep, user: Operator, data: CoilConstantRunCreate) -> RunRead:
-    """Validate and queue a run on the station's worker."""
-    run = service.create_coil_constant_run(
+def start_run(session: SessionDep, user: Operator, data: RunCreate) -> RunRead:
+    """Draft the procedure's sequence, validate it, and queue the run on the station's
+    worker. ``procedure`` chooses the body; without it, a coil constant."""
+    run = service.create_run(
         session, data, operator=user, station=get_settings().station_name
     )
     session.commit()  # the worker must find the run: enqueue only after commit
     dispatch.acquire(run.id, station=run.station)
+    return RunRead.model_validate(run)
+
+
+@router.post("/import", status_code=status.HTTP_201_CREATED)
+def import_run(
+    session: SessionDep,
+    user: Operator,
+    files: Annotated[list[UploadFile], File(
+        description="time records: CSV (time + channel columns) or IAGA-2002; separate "
+        "instrument logs are merged by timestamp onto the magnetometer's")],
+    data: Annotated[RecordImportForm, Form()],
+) -> RunRead:
+    """Import a recorded coil-constant sequence: the steps are found in the measured
+    current, the run is stored as acquired and its solve is queued."""
+    uploads = [(f.filename or f"file {i + 1}", f.file.read()) for i, f in enumerate(files)]
+    run = records.import_coil_constant_run(session, uploads, data, operator=user)
+    session.commit()  # the solve worker must find the run: enqueue only after commit
+    dispatch.solve(run.id)
     return RunRead.model_validate(run)
 
 
@@ -92,3 +115,35 @@ def get_samples(
         items=[SampleRead.model_validate(s) for s in samples],
         next_after_id=samples[-1].id if samples else after_id,
     )
+
+
+@router.get("/{run_id}/record")
+def get_record(
+    session: SessionDep,
+    _: CurrentUser,
+    run_id: int,
+    channel: Annotated[list[str] | None, Query(description="only these channels")] = None,
+    start: Annotated[datetime | None, Query(description="from this time (UTC offset required)")]
+    = None,
+    end: Annotated[datetime | None, Query(description="to this time (UTC offset required)")]
+    = None,
+    max_points: Annotated[int, Query(ge=4, le=records.MAX_POINTS_LIMIT)] = 5000,
+) -> RecordRead:
+    """The time record for plotting: at most ``max_points`` points per channel; a longer
+    channel keeps the first, lowest, highest and last sample of each time bucket."""
+    return RecordRead.model_validate(records.decimated_record(
+        session, run_id, channels=channel, start=start, end=end, max_points=max_points))
+
+
+@router.get(
+    "/{run_id}/record.csv",
+    response_class=StreamingResponse,
+    responses={200: {"content": {"text/csv": {}}, "description": "the whole time record"}},
+)
+def get_record_csv(session: SessionDep, _: CurrentUser, run_id: int) -> StreamingResponse:
+    """The whole time record as CSV (time, one column per channel, step), streamed; it
+    can be imported again."""
+    service.get_run(session, run_id)  # 404 before the stream starts
+    return StreamingResponse(
+        records.stream_record_csv(run_id), media_type="text/csv",
+        headers={"Content-Disposition": f'attachment; filename="run-{run_id}-record.csv"'})

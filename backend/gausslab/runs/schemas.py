@@ -1,7 +1,15 @@
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    field_validator,
+    model_validator,
+)
 
 from gausslab.certificates.schemas import CertificateRead
 from gausslab.runs.models import Procedure, RunState, StepStatus
@@ -28,25 +36,16 @@ class InterlockSettings(BaseModel):
                           description="station seconds to hold before repeating a step")
 
 
-class CoilConstantRunCreate(BaseModel):
-    """A coil-constant sequence (thesis Table 8): zero, +I, −I steps, repeated."""
+class SequenceTiming(BaseModel):
+    """What every procedure's sequence shares: step timing and interlocks."""
 
-    procedure: Literal[Procedure.coil_constant] = Procedure.coil_constant
     coil_system_id: int
-    axis: str = Field(min_length=1, max_length=10, examples=["X"])
-    current_a: float = Field(gt=0, description="magnitude of the +I and −I steps, A")
-    repetitions: int = Field(default=20, ge=2, le=500)
-    dwell_s: float = Field(default=20.0, ge=5.0, le=600.0, description="duration of each step")
+    dwell_s: float = Field(default=20.0, ge=5.0, le=3600.0, description="duration of each step")
     dead_band_s: float = Field(default=3.0, ge=0.0, description="settling time dropped after a switch")
-    drift_limit_nt: float | None = Field(
-        default=20.0, gt=0,
-        description="exclude a repetition whose ambient field, read in the zero steps around "
-        "it, varies by more than this (nT); null: keep every repetition",
-    )
     interlocks: InterlockSettings = Field(default_factory=InterlockSettings)
 
     @model_validator(mode="after")
-    def _dead_band_inside_dwell(self) -> "CoilConstantRunCreate":
+    def _dead_band_inside_dwell(self) -> "SequenceTiming":
         if self.dead_band_s >= self.dwell_s:
             raise ValueError(
                 f"dead_band_s ({self.dead_band_s} s) must be shorter than dwell_s "
@@ -55,11 +54,91 @@ class CoilConstantRunCreate(BaseModel):
         return self
 
 
+AxisName = Annotated[str, Field(min_length=1, max_length=10, examples=["X"])]
+
+
+class CoilConstantRunCreate(SequenceTiming):
+    """A coil-constant sequence (thesis Table 8): zero, +I, −I steps, repeated."""
+
+    procedure: Literal[Procedure.coil_constant] = Procedure.coil_constant
+    axis: AxisName
+    current_a: float = Field(gt=0, description="magnitude of the +I and −I steps, A")
+    repetitions: int = Field(default=20, ge=2, le=500)
+    drift_limit_nt: float | None = Field(
+        default=20.0, gt=0,
+        description="exclude a repetition whose ambient field, read in the zero steps around "
+        "it, varies by more than this (nT); null: keep every repetition",
+    )
+
+
+class OrthogonalityRunCreate(SequenceTiming):
+    """The angle between two axes (thesis Tables 15–17): current combinations of both axes,
+    each sequence followed by a zero step. Give ``current_a`` (magnitudes for the four
+    polarity combinations) or ``combinations_a`` (the thesis's own lists)."""
+
+    procedure: Literal[Procedure.orthogonality]
+    axes: tuple[AxisName, AxisName] = Field(examples=[["X", "Y"]])
+    current_a: tuple[float, float] | None = Field(
+        default=None, description="magnitudes (A) of the two axes' currents, all polarities"
+    )
+    combinations_a: list[tuple[float, float]] | None = Field(
+        default=None, min_length=3, max_length=20,
+        description="explicit (I_a, I_b) combinations in A, at least three",
+    )
+    repetitions: int = Field(default=10, ge=1, le=200)
+    dwell_s: float = Field(default=50.0, ge=5.0, le=3600.0, description="thesis: 50 s per step")
+
+    @model_validator(mode="after")
+    def _one_way_of_giving_currents(self) -> "OrthogonalityRunCreate":
+        if (self.current_a is None) == (self.combinations_a is None):
+            raise ValueError("give either current_a (two magnitudes) or combinations_a")
+        if self.axes[0] == self.axes[1]:
+            raise ValueError(f"axes: two different axes are needed, got {list(self.axes)}")
+        if self.current_a is not None and min(self.current_a) <= 0:
+            raise ValueError("current_a: both magnitudes must be greater than 0 A")
+        return self
+
+
+class MagnetometerRunCreate(SequenceTiming):
+    """A tri-axial magnetometer inside the coil system (thesis Table 24): seven field vectors
+    of ±``field_ut`` per axis, a zero step after each sequence; no field nulling."""
+
+    procedure: Literal[Procedure.magnetometer]
+    field_ut: float = Field(default=25.0, gt=0, le=60.0, description="applied field per axis, µT")
+    repetitions: int = Field(default=12, ge=1, le=200,
+                             description="the thesis takes type A from ≥ 12 sequences")
+
+
+class AmbientSurveyRunCreate(SequenceTiming):
+    """The site's ambient field with the coils at 0 A: the noise survey before a
+    calibration (SCIENCE §5; peak-to-peak in windows of ``dwell_s``)."""
+
+    procedure: Literal[Procedure.ambient_survey]
+    dwell_s: float = Field(default=300.0, ge=60.0, le=3600.0, description="window length, s")
+    repetitions: int = Field(default=12, ge=1, le=2000, description="number of windows")
+
+
+def _procedure_of(body: Any) -> str:
+    """Older clients send no procedure: they mean a coil constant."""
+    value = body.get("procedure") if isinstance(body, dict) else getattr(body, "procedure", None)
+    return str(value or Procedure.coil_constant)
+
+
+RunCreate = Annotated[
+    Annotated[CoilConstantRunCreate, Tag(Procedure.coil_constant)]
+    | Annotated[OrthogonalityRunCreate, Tag(Procedure.orthogonality)]
+    | Annotated[MagnetometerRunCreate, Tag(Procedure.magnetometer)]
+    | Annotated[AmbientSurveyRunCreate, Tag(Procedure.ambient_survey)],
+    Discriminator(_procedure_of),
+]
+
+
 class RunStepRead(BaseModel):
     model_config = ConfigDict(from_attributes=True)
     index: int
     repetition: int
-    commanded_current_a: float
+    commanded_current_a: float | None = Field(description="single-axis procedures")
+    currents: dict[str, float] | None = Field(description="commanded current per axis, A")
     started_at: datetime
     ended_at: datetime
     status: StepStatus
@@ -97,8 +176,9 @@ class RunRead(BaseModel):
     procedure: Procedure
     state: RunState
     coil_system_id: int
-    axis_id: int
-    axis_name: str
+    axis_id: int | None
+    axis_name: str | None
+    axes: list[str]
     operator_email: str
     station: str
     parameters: dict[str, Any]
@@ -189,4 +269,7 @@ class RecordRead(BaseModel):
     end: datetime | None
     max_points: int
     buckets: int = Field(description="equal time buckets between start and end (decimation)")
+    bucket_width_us: int = Field(
+        description="bucket k holds start + k·width <= time < start + (k+1)·width, µs"
+    )
     channels: list[ChannelRecordRead]

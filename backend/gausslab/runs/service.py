@@ -1,5 +1,6 @@
 """Runs: creation with validation before anything is energised, queries, time records."""
 
+from pydantic import TypeAdapter
 from sqlalchemy import select
 from sqlalchemy.orm import Session, selectinload
 
@@ -7,61 +8,94 @@ from gausslab.audit import service as audit
 from gausslab.auth.models import User
 from gausslab.db import utcnow
 from gausslab.errors import Conflict, Invalid, NotFound
-from gausslab.hardware.gsm19 import RANGE_NT
-from gausslab.lab.models import CoilSystem
+from gausslab.lab.models import CoilAxis, CoilSystem
+from gausslab.runs import plans
 from gausslab.runs.models import Run, RunEvent, RunState, Sample
-from gausslab.runs.schemas import CoilConstantRunCreate
+from gausslab.runs.plans import PlannedStep
+from gausslab.runs.schemas import (
+    CoilConstantRunCreate,
+    MagnetometerRunCreate,
+    OrthogonalityRunCreate,
+    RunCreate,
+)
 
-# The ambient field assumed for the range check until sites carry their own ambient vector.
-ASSUMED_AMBIENT_NT = 50_000.0
+AXES = ("X", "Y", "Z")
+
 MAX_SAMPLE_PAGE = 20_000
+#: problems listed in one 422 (a plan with many bad steps repeats itself)
+MAX_PROBLEMS = 5
 
 
-def check_magnetometer_range(*, coil_field_nt: float, ambient_nt: float = ASSUMED_AMBIENT_NT):
-    """Refuse a step whose total field could exceed the magnetometer's range.
-
-    Only the upper bound is checked: the lower bound depends on the direction of the
-    site's ambient vector, which sites do not carry yet.
-    """
-    high = RANGE_NT[1]
-    if ambient_nt + coil_field_nt > high:
-        raise Invalid(
-            f"the coil field of about {coil_field_nt:.0f} nT plus an ambient field of "
-            f"{ambient_nt:.0f} nT could reach {ambient_nt + coil_field_nt:.0f} nT, above the "
-            f"magnetometer's {high:.0f} nT; lower the current"
-        )
+def _axis(coil_system: CoilSystem, name: str, field: str) -> CoilAxis:
+    axis = coil_system.axis(name)
+    if axis is None:
+        names = ", ".join(a.name for a in coil_system.axes)
+        raise Invalid(f"{field}: coil system {coil_system.name!r} has no axis {name!r} ({names})")
+    return axis
 
 
-def create_coil_constant_run(
-    session: Session, data: CoilConstantRunCreate, *, operator: User, station: str
-) -> Run:
+def draft_plan(coil_system: CoilSystem, data: RunCreate) -> tuple[list[str], list[PlannedStep]]:
+    """The axes the run drives and its plan, from the procedure's template."""
+    if isinstance(data, CoilConstantRunCreate):
+        axis = _axis(coil_system, data.axis, "axis")
+        if data.current_a > axis.max_current_a:  # the message the form shows at the field
+            raise Invalid(
+                f"current_a: {data.current_a} A is above the maximum current of axis "
+                f"{axis.name} ({axis.max_current_a} A)"
+            )
+        return [axis.name], plans.coil_constant(axis=axis.name, current_a=data.current_a,
+                                                repetitions=data.repetitions)
+    if isinstance(data, OrthogonalityRunCreate):
+        axes = [_axis(coil_system, name, "axes").name for name in data.axes]
+        combinations = data.combinations_a or plans.polarity_combinations(data.current_a)
+        return axes, plans.orthogonality(axes=tuple(axes), combinations_a=combinations,
+                                         repetitions=data.repetitions)
+    axes = [_axis(coil_system, name, "coil system").name for name in AXES]
+    if isinstance(data, MagnetometerRunCreate):
+        constants = {a.name: a.approx_constant_nt_per_a for a in coil_system.axes}
+        return axes, plans.magnetometer(constants_nt_per_a=constants, field_ut=data.field_ut,
+                                        repetitions=data.repetitions)
+    return axes, plans.ambient_survey(axes=axes, repetitions=data.repetitions)
+
+
+_RUN_CREATE = TypeAdapter(RunCreate)
+
+
+def plan_of(run: Run) -> list[PlannedStep]:
+    """The plan a stored run was created with (drafted again from its parameters)."""
+    data = _RUN_CREATE.validate_python(
+        {**run.parameters, "procedure": run.procedure, "coil_system_id": run.coil_system_id}
+    )
+    return draft_plan(run.coil_system, data)[1]
+
+
+def create_run(session: Session, data: RunCreate, *, operator: User, station: str) -> Run:
+    """Draft the run's plan, validate it before anything is energised, and queue it."""
     coil_system = session.get(CoilSystem, data.coil_system_id)
     if coil_system is None:
         raise Invalid(f"coil_system_id: coil system {data.coil_system_id} does not exist")
-    axis = coil_system.axis(data.axis)
-    if axis is None:
-        names = ", ".join(a.name for a in coil_system.axes)
-        raise Invalid(f"axis: coil system {coil_system.name!r} has no axis {data.axis!r} ({names})")
-    if data.current_a > axis.max_current_a:
-        raise Invalid(
-            f"current_a: {data.current_a} A is above the maximum current of axis {axis.name} "
-            f"({axis.max_current_a} A)"
-        )
-    check_magnetometer_range(coil_field_nt=axis.approx_constant_nt_per_a * data.current_a)
+    axes, plan = draft_plan(coil_system, data)
+    limits = {a.name: plans.AxisLimits(a.name, a.approx_constant_nt_per_a, a.max_current_a,
+                                       a.resistance_ohm) for a in coil_system.axes}
+    if problems := plans.validate(plan, limits):
+        more = len(problems) - MAX_PROBLEMS
+        raise Invalid("the sequence cannot run: " + "; ".join(problems[:MAX_PROBLEMS])
+                      + (f"; and {more} more" if more > 0 else ""))
     run = Run(
         procedure=data.procedure,
         state=RunState.queued,
         coil_system=coil_system,
-        axis=axis,
+        axis=coil_system.axis(axes[0]) if len(axes) == 1 else None,
         operator=operator,
         station=station,
-        parameters=data.model_dump(mode="json", exclude={"procedure", "coil_system_id", "axis"}),
+        parameters={**data.model_dump(mode="json", exclude={"procedure", "coil_system_id"}),
+                    "axes": axes},
     )
     session.add(run)
     session.flush()
     audit.record(session, actor=operator, action="create", entity=run,
                  changes={"procedure": run.procedure, "coil_system_id": coil_system.id,
-                          "axis": axis.name, **run.parameters})
+                          **run.parameters})
     return run
 
 

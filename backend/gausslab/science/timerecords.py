@@ -16,10 +16,12 @@ import numpy as np
 
 __all__ = [
     "AmbientSurvey",
+    "CurrentSteps",
     "MergedRecord",
     "Screening",
     "StepStatistics",
     "ambient_survey",
+    "detect_current_steps",
     "merge_records",
     "screen_by_current",
     "screen_outliers_mad",
@@ -583,4 +585,121 @@ def ambient_survey(*, time_s, field_nt, window_s: float = 300.0, min_samples: in
         hourly_median_pp_nt=hourly,
         hourly_count=hourly_count,
         window_s=float(window_s),
+    )
+
+
+# --- steps from the measured current ---------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CurrentSteps:
+    """Steps found in a measured current by :func:`detect_current_steps`.
+
+    Attributes
+    ----------
+    level_a : ndarray, shape (k,)
+        The level (one of ``levels_a``) of each step, A.
+    first_index : ndarray of int, shape (k,)
+        First sample of each step.
+    stop_index : ndarray of int, shape (k,)
+        One past the last sample at the step's level (the first sample after it, or n).
+    step_index : ndarray of int, shape (n,)
+        Step per sample; −1 for samples at no level, not measured (NaN), or in a run
+        that was too short.
+    repetition : ndarray of int, shape (k,)
+        Repetition label per step: consecutive excitation (non-zero) steps form one
+        repetition; a zero step belongs to the repetition that follows it (a closing
+        zero step to the last one), as in a planned sequence (thesis Table 8).
+    short_runs : tuple of (int, int, float)
+        ``(first_index, count, level_a)`` of each run at a level too short to count as a
+        step (e.g. a reading caught at zero while the current reversed), listed, not hidden.
+    unclassified : int
+        Samples at no level (transitions, a current outside every tolerance, NaN).
+    """
+
+    level_a: np.ndarray
+    first_index: np.ndarray
+    stop_index: np.ndarray
+    step_index: np.ndarray
+    repetition: np.ndarray
+    short_runs: tuple[tuple[int, int, float], ...]
+    unclassified: int
+
+
+def detect_current_steps(*, current_a, levels_a, tolerance_a: float,
+                         min_samples: int = 3) -> CurrentSteps:
+    """Find the excitation steps of a record from its measured current (level detection).
+
+    Each sample is assigned to the nearest of ``levels_a`` when within ``tolerance_a`` of
+    it. A run of at least ``min_samples`` consecutive measured samples at one level is a
+    step; shorter runs and samples at no level (a switch in progress) separate steps but
+    do not make one. Samples without a current (NaN, e.g. a hole in the current log) are
+    skipped: they neither split a step nor belong to one.
+
+    Parameters
+    ----------
+    current_a : array_like, shape (n,)
+        Measured current in A, in time order; NaN where not measured.
+    levels_a : array_like, shape (m,)
+        The nominal levels of the sequence in A, e.g. ``[0, +I, −I]``; distinct.
+    tolerance_a : float
+        Accepted |measured − level| in A; less than half the smallest level spacing.
+    min_samples : int
+        Fewest samples a step may have (≥ 1).
+
+    Returns
+    -------
+    CurrentSteps
+    """
+    current = _vector("current_a", current_a)
+    levels = _vector("levels_a", levels_a)
+    if len(levels) == 0 or not np.all(np.isfinite(levels)):
+        raise ValueError("levels_a must hold at least one finite level")
+    spacing = np.diff(np.sort(levels))
+    if np.any(spacing == 0):
+        raise ValueError("levels_a must be distinct")
+    if not tolerance_a > 0:
+        raise ValueError("tolerance_a must be positive")
+    if len(spacing) and not tolerance_a < spacing.min() / 2:
+        raise ValueError(f"tolerance_a ({tolerance_a} A) must be less than half the smallest "
+                         f"level spacing ({spacing.min()} A)")
+    if min_samples < 1:
+        raise ValueError("min_samples must be at least 1")
+    n = len(current)
+    measured = np.flatnonzero(np.isfinite(current))  # NaN: not measured, does not split
+    distance = np.abs(current[measured, None] - levels[None, :])
+    nearest = np.argmin(distance, axis=1)
+    level_of = np.where(distance[np.arange(len(measured)), nearest] <= tolerance_a, nearest, -1)
+    # Runs of equal classification among the measured samples.
+    edges = np.flatnonzero(np.diff(level_of)) + 1
+    run_start = np.r_[0, edges].astype(np.intp) if len(measured) else np.zeros(0, np.intp)
+    run_stop = np.r_[edges, len(measured)].astype(np.intp) if len(measured) else \
+        np.zeros(0, np.intp)
+    run_level = level_of[run_start]
+    run_length = run_stop - run_start
+    short = (run_level >= 0) & (run_length < min_samples)
+    short_runs = tuple((int(measured[a]), int(c), float(levels[lv]))
+                       for a, c, lv in zip(run_start[short], run_length[short], run_level[short]))
+    keep = (run_level >= 0) & ~short
+    first_index = measured[run_start[keep]]
+    stop_index = measured[run_stop[keep] - 1] + 1
+    level_a = levels[run_level[keep]]
+    step_index = np.full(n, -1, dtype=np.intp)
+    for k, (a, b) in enumerate(zip(run_start[keep], run_stop[keep])):
+        step_index[measured[a:b]] = k
+    # Repetitions: each group of consecutive excitation steps is one; zero steps join the
+    # group after them, a closing zero step the group before.
+    excitation = level_a != 0
+    group = np.cumsum(excitation & ~np.r_[False, excitation[:-1]]) - 1
+    repetition = np.where(excitation, group, group + 1)
+    if len(level_a):
+        repetition = np.minimum(repetition, max(int(group.max()), 0))
+    return CurrentSteps(
+        level_a=level_a,
+        first_index=first_index,
+        stop_index=stop_index,
+        step_index=step_index,
+        repetition=repetition.astype(np.intp),
+        short_runs=short_runs,
+        unclassified=int(np.sum(level_of < 0)) + n - len(measured),
     )

@@ -251,9 +251,31 @@ export interface paths {
         put?: never;
         /**
          * Start Run
-         * @description Validate and queue a run on the station's worker.
+         * @description Draft the procedure's sequence, validate it, and queue the run on the station's
+         *     worker. ``procedure`` chooses the body; without it, a coil constant.
          */
         post: operations["start_run_api_v1_runs_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/runs/import": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Import Run
+         * @description Import a recorded coil-constant sequence: the steps are found in the measured
+         *     current, the run is stored as acquired and its solve is queued.
+         */
+        post: operations["import_run_api_v1_runs_import_post"];
         delete?: never;
         options?: never;
         head?: never;
@@ -334,6 +356,26 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/runs/{run_id}/live": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Live Run
+         * @description Stream the run as it is recorded; the stream ends once the run has settled.
+         */
+        get: operations["live_run_api_v1_runs__run_id__live_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/runs/{run_id}/pause": {
         parameters: {
             query?: never;
@@ -349,6 +391,48 @@ export interface paths {
          *     recorded again on resume.
          */
         post: operations["pause_run_api_v1_runs__run_id__pause_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/runs/{run_id}/record": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Record
+         * @description The time record for plotting: at most ``max_points`` points per channel; a longer
+         *     channel keeps the first, lowest, highest and last sample of each time bucket.
+         */
+        get: operations["get_record_api_v1_runs__run_id__record_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/runs/{run_id}/record.csv": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Record Csv
+         * @description The whole time record as CSV (time, one column per channel, step), streamed; it
+         *     can be imported again.
+         */
+        get: operations["get_record_csv_api_v1_runs__run_id__record_csv_get"];
+        put?: never;
+        post?: never;
         delete?: never;
         options?: never;
         head?: never;
@@ -419,6 +503,39 @@ export interface paths {
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /**
+         * AmbientSurveyRunCreate
+         * @description The site's ambient field with the coils at 0 A: the noise survey before a
+         *     calibration (SCIENCE §5; peak-to-peak in windows of ``dwell_s``).
+         */
+        AmbientSurveyRunCreate: {
+            /** Coil System Id */
+            coil_system_id: number;
+            /**
+             * Dead Band S
+             * @description settling time dropped after a switch
+             * @default 3
+             */
+            dead_band_s: number;
+            /**
+             * Dwell S
+             * @description window length, s
+             * @default 300
+             */
+            dwell_s: number;
+            interlocks?: components["schemas"]["InterlockSettings"];
+            /**
+             * Procedure
+             * @constant
+             */
+            procedure: "ambient_survey";
+            /**
+             * Repetitions
+             * @description number of windows
+             * @default 12
+             */
+            repetitions: number;
+        };
         /** AuditEventRead */
         AuditEventRead: {
             /** Action */
@@ -441,6 +558,14 @@ export interface components {
             /** Id */
             id: number;
         };
+        /** Body_import_run_api_v1_runs_import_post */
+        Body_import_run_api_v1_runs_import_post: {
+            /**
+             * Files
+             * @description time records: CSV (time + channel columns) or IAGA-2002; separate instrument logs are merged by timestamp onto the magnetometer's
+             */
+            files: string[];
+        } & components["schemas"]["RecordImportForm"];
         /** Body_login_api_v1_auth_token_post */
         Body_login_api_v1_auth_token_post: {
             /** Client Id */
@@ -533,6 +658,25 @@ export interface components {
             result_id: number;
             /** Sha256 */
             sha256: string;
+        };
+        /** ChannelRecordRead */
+        ChannelRecordRead: {
+            /** Channel */
+            channel: string;
+            /**
+             * Decimated
+             * @description true: each time bucket kept its first, lowest, highest and last sample
+             */
+            decimated: boolean;
+            /**
+             * N Samples
+             * @description stored samples of the channel in the range
+             */
+            n_samples: number;
+            /** Time */
+            time: string[];
+            /** Value */
+            value: number[];
         };
         /** CoilAxisBase */
         CoilAxisBase: {
@@ -909,6 +1053,45 @@ export interface components {
             sensitivity: number[];
         };
         /**
+         * MagnetometerRunCreate
+         * @description A tri-axial magnetometer inside the coil system (thesis Table 24): seven field vectors
+         *     of ±``field_ut`` per axis, a zero step after each sequence; no field nulling.
+         */
+        MagnetometerRunCreate: {
+            /** Coil System Id */
+            coil_system_id: number;
+            /**
+             * Dead Band S
+             * @description settling time dropped after a switch
+             * @default 3
+             */
+            dead_band_s: number;
+            /**
+             * Dwell S
+             * @description duration of each step
+             * @default 20
+             */
+            dwell_s: number;
+            /**
+             * Field Ut
+             * @description applied field per axis, µT
+             * @default 25
+             */
+            field_ut: number;
+            interlocks?: components["schemas"]["InterlockSettings"];
+            /**
+             * Procedure
+             * @constant
+             */
+            procedure: "magnetometer";
+            /**
+             * Repetitions
+             * @description the thesis takes type A from ≥ 12 sequences
+             * @default 12
+             */
+            repetitions: number;
+        };
+        /**
          * MonteCarloRequest
          * @description Monte Carlo (JCGM 101) with a fixed number of trials.
          */
@@ -993,6 +1176,66 @@ export interface components {
             /** Standard Uncertainty Deg */
             standard_uncertainty_deg?: number | null;
         };
+        /**
+         * OrthogonalityRunCreate
+         * @description The angle between two axes (thesis Tables 15–17): current combinations of both axes,
+         *     each sequence followed by a zero step. Give ``current_a`` (magnitudes for the four
+         *     polarity combinations) or ``combinations_a`` (the thesis's own lists).
+         */
+        OrthogonalityRunCreate: {
+            /**
+             * Axes
+             * @example [
+             *       "X",
+             *       "Y"
+             *     ]
+             */
+            axes: [
+                string,
+                string
+            ];
+            /** Coil System Id */
+            coil_system_id: number;
+            /**
+             * Combinations A
+             * @description explicit (I_a, I_b) combinations in A, at least three
+             */
+            combinations_a?: [
+                number,
+                number
+            ][] | null;
+            /**
+             * Current A
+             * @description magnitudes (A) of the two axes' currents, all polarities
+             */
+            current_a?: [
+                number,
+                number
+            ] | null;
+            /**
+             * Dead Band S
+             * @description settling time dropped after a switch
+             * @default 3
+             */
+            dead_band_s: number;
+            /**
+             * Dwell S
+             * @description thesis: 50 s per step
+             * @default 50
+             */
+            dwell_s: number;
+            interlocks?: components["schemas"]["InterlockSettings"];
+            /**
+             * Procedure
+             * @constant
+             */
+            procedure: "orthogonality";
+            /**
+             * Repetitions
+             * @default 10
+             */
+            repetitions: number;
+        };
         /** OrthogonalityUncertainty */
         OrthogonalityUncertainty: {
             /** Ambient Nt */
@@ -1052,7 +1295,91 @@ export interface components {
          * Procedure
          * @enum {string}
          */
-        Procedure: "coil_constant";
+        Procedure: "coil_constant" | "orthogonality" | "magnetometer" | "ambient_survey";
+        /**
+         * RecordImportForm
+         * @description The form fields of a time-record import (the files come alongside).
+         */
+        RecordImportForm: {
+            /**
+             * Axis
+             * @example X
+             */
+            axis: string;
+            /** Coil System Id */
+            coil_system_id: number;
+            /**
+             * Current A
+             * @description magnitude of the +I and −I steps, A
+             */
+            current_a: number;
+            /**
+             * Dead Band S
+             * @description settling time dropped after each detected switch, s
+             * @default 3
+             */
+            dead_band_s: number;
+            /**
+             * Drift Limit Nt
+             * @description exclude a repetition whose ambient field varies by more than this (nT); empty: keep every repetition
+             * @default 20
+             */
+            drift_limit_nt: number | null;
+            /**
+             * Level Tolerance A
+             * @description a reading belongs to a level (0, +I, −I) within this many A; default 10 % of current_a
+             */
+            level_tolerance_a?: number | null;
+            /**
+             * Max Gap S
+             * @description separate logs: largest time difference to the nearest reading merged onto a magnetometer reading, s
+             * @default 1
+             */
+            max_gap_s: number;
+            /**
+             * Min Step Samples
+             * @description fewest readings at one level that make a step
+             * @default 3
+             */
+            min_step_samples: number;
+            /**
+             * Procedure
+             * @default coil_constant
+             * @constant
+             */
+            procedure: "coil_constant";
+            /**
+             * Shunt Ohm
+             * @description shunt resistance, Ω, for current_a = voltage_v / R
+             */
+            shunt_ohm?: number | null;
+        };
+        /**
+         * RecordRead
+         * @description A run's time record for plotting: at most max_points points per channel.
+         */
+        RecordRead: {
+            /**
+             * Bucket Width Us
+             * @description bucket k holds start + k·width <= time < start + (k+1)·width, µs
+             */
+            bucket_width_us: number;
+            /**
+             * Buckets
+             * @description equal time buckets between start and end (decimation)
+             */
+            buckets: number;
+            /** Channels */
+            channels: components["schemas"]["ChannelRecordRead"][];
+            /** End */
+            end: string | null;
+            /** Max Points */
+            max_points: number;
+            /** Run Id */
+            run_id: number;
+            /** Start */
+            start: string | null;
+        };
         /** ResultRead */
         ResultRead: {
             /** Coverage Factor */
@@ -1112,14 +1439,51 @@ export interface components {
              */
             time: string;
         };
+        /** RunLive */
+        RunLive: {
+            /** Abort Requested At */
+            abort_requested_at: string | null;
+            /**
+             * Checkpoint
+             * @description repetitions completed
+             */
+            checkpoint: number;
+            /** Error */
+            error: string | null;
+            /**
+             * Eta S
+             * @description wall seconds to the end, from the progress rate this stream observed
+             */
+            eta_s: number | null;
+            /** Heartbeat At */
+            heartbeat_at: string | null;
+            /** Id */
+            id: number;
+            /** Pause Requested At */
+            pause_requested_at: string | null;
+            /** Progress */
+            progress: number;
+            /**
+             * Remaining Station S
+             * @description station time the plan still needs
+             */
+            remaining_station_s: number;
+            /** Repetitions */
+            repetitions: number;
+            state: components["schemas"]["RunState"];
+            /** @description the step being recorded, or the last one */
+            step: components["schemas"]["RunStepRead"] | null;
+        };
         /** RunRead */
         RunRead: {
             /** Abort Requested At */
             abort_requested_at: string | null;
+            /** Axes */
+            axes: string[];
             /** Axis Id */
-            axis_id: number;
+            axis_id: number | null;
             /** Axis Name */
-            axis_name: string;
+            axis_name: string | null;
             certificate: components["schemas"]["CertificateRead"] | null;
             /**
              * Checkpoint
@@ -1179,8 +1543,18 @@ export interface components {
         RunState: "draft" | "queued" | "running" | "paused" | "acquired" | "solving" | "solved" | "reviewed" | "approved" | "aborted" | "failed";
         /** RunStepRead */
         RunStepRead: {
-            /** Commanded Current A */
-            commanded_current_a: number;
+            /**
+             * Commanded Current A
+             * @description single-axis procedures
+             */
+            commanded_current_a: number | null;
+            /**
+             * Currents
+             * @description commanded current per axis, A
+             */
+            currents: {
+                [key: string]: number;
+            } | null;
             /**
              * Ended At
              * Format: date-time
@@ -2042,7 +2416,58 @@ export interface operations {
         };
         requestBody: {
             content: {
-                "application/json": components["schemas"]["CoilConstantRunCreate"];
+                "application/json": components["schemas"]["CoilConstantRunCreate"] | components["schemas"]["OrthogonalityRunCreate"] | components["schemas"]["MagnetometerRunCreate"] | components["schemas"]["AmbientSurveyRunCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    import_run_api_v1_runs_import_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "multipart/form-data": components["schemas"]["Body_import_run_api_v1_runs_import_post"];
             };
         };
         responses: {
@@ -2318,6 +2743,69 @@ export interface operations {
             };
         };
     };
+    live_run_api_v1_runs__run_id__live_get: {
+        parameters: {
+            query?: {
+                /** @description resume after '<sample id>:<event id>' */
+                after?: string | null;
+            };
+            header?: {
+                "last-event-id"?: string | null;
+            };
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description ``run``, ``samples`` and ``event`` messages */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "text/event-stream": unknown;
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
     pause_run_api_v1_runs__run_id__pause_post: {
         parameters: {
             query?: never;
@@ -2336,6 +2824,130 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RunRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    get_record_api_v1_runs__run_id__record_get: {
+        parameters: {
+            query?: {
+                /** @description only these channels */
+                channel?: string[] | null;
+                /** @description from this time (UTC offset required) */
+                start?: string | null;
+                /** @description to this time (UTC offset required) */
+                end?: string | null;
+                max_points?: number;
+            };
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RecordRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    get_record_csv_api_v1_runs__run_id__record_csv_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description the whole time record */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "text/csv": unknown;
                 };
             };
             /** @description Not logged in */

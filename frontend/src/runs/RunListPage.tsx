@@ -47,7 +47,7 @@ export function RunListPage() {
                 <td>
                   <StateBadge state={run.state} />
                 </td>
-                <td>{run.axis_name}</td>
+                <td>{run.axes.join(", ")}</td>
                 <td className="num">
                   {typeof run.parameters["current_a"] === "number"
                     ? `±${formatPlain(run.parameters["current_a"], 4)}`

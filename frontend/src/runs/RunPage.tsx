@@ -4,21 +4,32 @@ import { Link, useParams } from "react-router-dom";
 
 import type { Schemas } from "../api/client";
 import { CertificatePanel } from "../certificates/CertificatePanel";
-import { formatPlain, formatResult, formatUtc } from "../format/quantity";
+import { formatDuration, formatPlain, formatResult, formatUtc } from "../format/quantity";
 import { ErrorMessage, Loading } from "../layout/ErrorMessage";
 import { ProgressBar } from "./ProgressBar";
-import { abortRunMutation, runKeys, runQuery, runSamplesQuery } from "./queries";
+import type { RunEvent, RunLive } from "./liveStream";
+import {
+  abortRunMutation,
+  pauseRunMutation,
+  resumeRunMutation,
+  runEventsQuery,
+  runKeys,
+  runQuery,
+  runSamplesQuery,
+} from "./queries";
 import { RepetitionPlot } from "./RepetitionPlot";
 import { canIssueCertificate, isBroken, isSettled } from "./states";
 import { StateBadge } from "./StateBadge";
 import { TimeRecordPlot } from "./TimeRecordPlot";
 import { emptyTimeRecord } from "./timeRecord";
+import { useRunLive } from "./useRunLive";
 
 type Run = Schemas["RunRead"];
 
 const WAITING: Partial<Record<Run["state"], string>> = {
   queued: "Waiting for the station worker to start the sequence…",
   running: "Acquiring: the coil currents are being switched and the field recorded.",
+  paused: "Paused by the operator: the coils are de-energised. Resume records the interrupted repetition again.",
   acquired: "Acquisition finished; waiting for a solver…",
   solving: "Solving for the coil constant…",
 };
@@ -28,7 +39,10 @@ export function RunPage() {
   const queryClient = useQueryClient();
   const run = useQuery(runQuery(id));
   const live = run.data !== undefined && !isSettled(run.data.state);
-  const samples = useQuery({ ...runSamplesQuery(queryClient, id, live), enabled: run.data !== undefined });
+  const samples = useQuery({ ...runSamplesQuery(queryClient, id), enabled: run.data !== undefined });
+  const stream = useRunLive(id, live, samples.isSuccess);
+  const pastEvents = useQuery({ ...runEventsQuery(id), enabled: run.data !== undefined && !live });
+  const events = live ? stream.events : (pastEvents.data ?? []);
 
   // When a run settles while we watch, fetch its time record once more for the last samples.
   const wasLive = useRef(false);
@@ -50,7 +64,7 @@ export function RunPage() {
         <Link to="/runs">Runs</Link> / <Link to={`/coil-systems/${data.coil_system_id}`}>coil system</Link>
       </p>
       <h1>
-        Run {data.id}: coil constant, axis {data.axis_name}
+        Run {data.id}: {runTitle(data)}
       </h1>
 
       {isBroken(data.state) && (
@@ -68,9 +82,15 @@ export function RunPage() {
           {WAITING[data.state] && <span className="muted">{WAITING[data.state]}</span>}
         </p>
         <ProgressBar value={data.progress} label="Run progress" />
-        <AbortButton run={data} />
+        {live && stream.live && <LiveStep live={stream.live} />}
+        <div className="actions">
+          <PauseResumeButton run={data} />
+          <AbortButton run={data} />
+        </div>
         <RunFacts run={data} />
       </section>
+
+      <EventLog events={events} />
 
       <ErrorMessage error={samples.error} title="Could not load the time record" />
       <TimeRecordPlot runId={data.id} record={samples.data ?? emptyTimeRecord} />
@@ -148,13 +168,107 @@ function ResultNotes({ result }: { result: NonNullable<Run["result"]> }) {
   );
 }
 
+const PROCEDURES: Record<Run["procedure"], string> = {
+  coil_constant: "coil constant",
+  orthogonality: "orthogonality",
+  magnetometer: "magnetometer calibration",
+  ambient_survey: "ambient survey",
+};
+
+/** "coil constant, axis X", "orthogonality, axes X and Y". */
+export function runTitle(run: Pick<Run, "procedure" | "axes">): string {
+  const axes = run.axes;
+  const where = axes.length === 1 ? `, axis ${axes[0]}` : axes.length === 2 ? `, axes ${axes.join(" and ")}` : "";
+  return `${PROCEDURES[run.procedure]}${where}`;
+}
+
+/** "+I (0.95 A)" on one axis, "X +0.96 A, Y −1.2 A" on several, "zero" when all are 0 A. */
+function describeCurrents(step: NonNullable<RunLive["step"]>): string {
+  const currents = Object.entries(step.currents ?? {});
+  const signed = (value: number) => `${value > 0 ? "+" : value < 0 ? "−" : ""}${formatPlain(Math.abs(value), 4)} A`;
+  if (currents.every(([, value]) => value === 0)) return "zero";
+  if (currents.length === 1) {
+    const value = currents[0]?.[1] ?? 0;
+    return `${value > 0 ? "+I" : "−I"} (${formatPlain(value, 4)} A)`;
+  }
+  return currents.map(([axis, value]) => `${axis} ${signed(value)}`).join(", ");
+}
+
+/** "Repetition 4 of 20, step +I (0.95 A), recording. About 12 s left." */
+function LiveStep({ live }: { live: RunLive }) {
+  const step = live.step;
+  return (
+    <p aria-label="Current step">
+      {step ? (
+        <>
+          Repetition {Math.min(step.repetition + 1, live.repetitions)} of {live.repetitions}, step{" "}
+          {describeCurrents(step)}, {step.status}.{" "}
+        </>
+      ) : (
+        <>Starting. </>
+      )}
+      <span className="muted">
+        {live.eta_s !== null && live.eta_s !== undefined
+          ? `About ${formatDuration(live.eta_s)} left`
+          : `${formatDuration(live.remaining_station_s)} of station time left`}
+        .
+      </span>
+    </p>
+  );
+}
+
+/** Interlocks, pauses, resumes and lost workers as they happen (role log: read aloud politely). */
+function EventLog({ events }: { events: RunEvent[] }) {
+  if (events.length === 0) return null;
+  return (
+    <section aria-labelledby="events-heading" className="card">
+      <h2 id="events-heading">Acquisition events</h2>
+      <ul role="log" aria-label="Acquisition events">
+        {events.map((e) => (
+          <li key={e.id}>
+            <span className="muted">{formatUtc(e.time)}</span> — {e.message}
+          </li>
+        ))}
+      </ul>
+    </section>
+  );
+}
+
+function PauseResumeButton({ run }: { run: Run }) {
+  const queryClient = useQueryClient();
+  const onSuccess = (updated: Run) => queryClient.setQueryData(runKeys.detail(run.id), updated);
+  const pause = useMutation({ ...pauseRunMutation(), onSuccess });
+  const resume = useMutation({ ...resumeRunMutation(), onSuccess });
+  const waiting = pause.isPending || resume.isPending;
+  if (run.state === "paused" || (run.state === "running" && run.pause_requested_at)) {
+    return (
+      <>
+        <ErrorMessage error={resume.error} title="The run was not resumed" />
+        {run.state === "running" && <p className="muted">Pause requested; de-energising…</p>}
+        <button type="button" onClick={() => resume.mutate(run.id)} disabled={waiting}>
+          Resume run
+        </button>
+      </>
+    );
+  }
+  if (run.state !== "running") return null;
+  return (
+    <>
+      <ErrorMessage error={pause.error} title="The run was not paused" />
+      <button type="button" className="secondary" onClick={() => pause.mutate(run.id)} disabled={waiting}>
+        Pause run
+      </button>
+    </>
+  );
+}
+
 function AbortButton({ run }: { run: Run }) {
   const queryClient = useQueryClient();
   const abort = useMutation({
     ...abortRunMutation(),
     onSuccess: (updated) => queryClient.setQueryData(runKeys.detail(run.id), updated),
   });
-  if (!["queued", "running"].includes(run.state)) return null;
+  if (!["queued", "running", "paused"].includes(run.state)) return null;
   if (run.abort_requested_at) return <p className="muted">Abort requested; stopping…</p>;
   return (
     <>

@@ -15,6 +15,7 @@ export const runKeys = {
   list: (limit: number, offset: number) => ["runs", "list", { limit, offset }] as const,
   detail: (id: number) => ["runs", "detail", id] as const,
   samples: (id: number) => ["runs", "detail", id, "samples"] as const,
+  events: (id: number) => ["runs", "detail", id, "events"] as const,
 };
 
 export const runListQuery = (limit = 50, offset = 0) =>
@@ -27,22 +28,32 @@ export const runListQuery = (limit = 50, offset = 0) =>
       query.state.data?.items.some((run) => !isSettled(run.state)) ? 2 * POLL_MS : false,
   });
 
-/** A run, polled about once a second until it settles. */
+/**
+ * A run. While it is going the live stream keeps it current (useRunLive); the slow poll is
+ * the fallback should the stream be down.
+ */
 export const runQuery = (id: number) =>
   queryOptions({
     queryKey: runKeys.detail(id),
     queryFn: async ({ signal }) =>
       unwrap(await api.GET("/api/v1/runs/{run_id}", { params: { path: { run_id: id } }, signal })),
-    refetchInterval: (query) => (isSettled(query.state.data?.state) ? false : POLL_MS),
+    refetchInterval: (query) => (isSettled(query.state.data?.state) ? false : 5 * POLL_MS),
+  });
+
+/** What happened during acquisition (interlocks, pauses, resumes), for a settled run. */
+export const runEventsQuery = (id: number) =>
+  queryOptions({
+    queryKey: runKeys.events(id),
+    queryFn: async ({ signal }) =>
+      unwrap(await api.GET("/api/v1/runs/{run_id}/events", { params: { path: { run_id: id } }, signal })),
   });
 
 /**
  * A run's time record, fetched incrementally: each fetch asks only for the samples after
  * the ones already held (after_id) and appends them, draining the backlog page by page.
- * `live` keeps polling; the caller turns it off once the run has settled (after one last
- * fetch, so that the tail of the record is not missed).
+ * While the run is going, the live stream appends what follows.
  */
-export const runSamplesQuery = (queryClient: QueryClient, id: number, live: boolean) =>
+export const runSamplesQuery = (queryClient: QueryClient, id: number) =>
   queryOptions({
     queryKey: runKeys.samples(id),
     queryFn: async ({ signal }): Promise<TimeRecord> => {
@@ -62,10 +73,9 @@ export const runSamplesQuery = (queryClient: QueryClient, id: number, live: bool
         if (page.items.length < SAMPLE_PAGE) return record;
       }
     },
-    refetchInterval: live ? POLL_MS : false,
-    // the record only grows; comparing 10^4 points deeply on every poll is wasted work
+    // the record only grows; comparing 10^4 points deeply on every update is wasted work
     structuralSharing: false,
-    staleTime: live ? 0 : Infinity,
+    staleTime: Infinity,
   });
 
 export type CoilConstantRunCreate = Schemas["CoilConstantRunCreate"];
@@ -81,4 +91,18 @@ export const abortRunMutation = () =>
   mutationOptions({
     mutationFn: async (runId: number) =>
       unwrap(await api.POST("/api/v1/runs/{run_id}/abort", { params: { path: { run_id: runId } } })),
+  });
+
+/** Pause a running run: coils de-energised; on resume its current repetition is recorded again. */
+export const pauseRunMutation = () =>
+  mutationOptions({
+    mutationFn: async (runId: number) =>
+      unwrap(await api.POST("/api/v1/runs/{run_id}/pause", { params: { path: { run_id: runId } } })),
+  });
+
+/** Resume a paused run from its last complete repetition. */
+export const resumeRunMutation = () =>
+  mutationOptions({
+    mutationFn: async (runId: number) =>
+      unwrap(await api.POST("/api/v1/runs/{run_id}/resume", { params: { path: { run_id: runId } } })),
   });

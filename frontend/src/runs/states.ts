@@ -17,6 +17,7 @@ export const stateLabel: Record<RunState, string> = {
   draft: "draft",
   queued: "queued",
   running: "running",
+  paused: "paused",
   acquired: "acquired",
   solving: "solving",
   solved: "solved",
