@@ -30,10 +30,10 @@ os.environ.update(
     GAUSSLAB_DATA_DIR=str(VAR),
 )
 
-from fastapi.testclient import TestClient  # noqa: E402
-from sqlalchemy import create_engine, text  # noqa: E402
+from fastapi.testclient import TestClient
+from sqlalchemy import create_engine, text
 
-from gausslab.cli import compute_queues, station_queue, worker_command  # noqa: E402
+from gausslab.cli import compute_queues, station_queue, worker_command
 
 AXES = {"X": 0.95, "Y": 0.9, "Z": 0.6}  # currents that keep the field in the GSM-19's range
 REPETITIONS, DWELL_S = 50, 20.0

@@ -195,3 +195,22 @@ def test_persistent_low_quality_fails_the_run_with_coils_safe(
     source = virtual_lab.current_sources["X"]
     assert source.setpoint_a == 0.0 and source.output_on is False
     assert len(all_samples(client, auth_headers, run["id"])) > 10  # the data is kept
+
+
+def test_over_current_stops_the_run_at_once_with_coils_safe(
+    client, auth_headers, demo_system, celery_worker, virtual_lab
+):
+    run = start_run(client, auth_headers, demo_system, repetitions=REPETITIONS, dwell_s=20)
+    wait_for(lambda: len(all_samples(client, auth_headers, run["id"])) > 10, timeout=30,
+             what="the run to record samples")
+    virtual_lab.inject_fault("current_source X", "runaway")
+    try:
+        failed = wait_finished(client, auth_headers, run["id"])
+    finally:
+        virtual_lab.clear_fault("current_source X")
+    assert failed["state"] == "failed"
+    assert "over-current interlock: axis X measured" in failed["error"]
+    assert "0.950000 A commanded" in failed["error"]
+    source = virtual_lab.current_sources["X"]
+    assert source.setpoint_a == 0.0 and source.output_on is False
+    assert get_json(client, auth_headers, f"/runs/{run['id']}/events") == []  # no repeat

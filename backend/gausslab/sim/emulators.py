@@ -14,7 +14,8 @@ Faults for tests (``emulator.fault = ...``, or ``VirtualLab.inject_fault``):
   unplugged USB adapter: the driver's reads and writes fail; clearing the fault
   plugs the instrument in again on a *new* ``port``, the driver must reopen);
 - current source: ``"no_response"`` (ignores every command, like a pulled
-  cable), ``"garbage"`` (answers every query with junk).
+  cable), ``"garbage"`` (answers every query with junk), ``"runaway"`` (a failed
+  regulator: from the next setpoint on, the output overshoots it by 20 %).
 """
 
 from __future__ import annotations
@@ -296,7 +297,9 @@ class ScpiCurrentSourceEmulator(_Emulator):
     offset_a : output offset in A.
     """
 
-    faults = ("no_response", "garbage")
+    faults = ("no_response", "garbage", "runaway")
+    #: a failed regulator under the "runaway" fault: the output overshoots by this factor
+    RUNAWAY_GAIN = 1.2
 
     def __init__(
         self,
@@ -322,7 +325,10 @@ class ScpiCurrentSourceEmulator(_Emulator):
         self.received: deque[bytes] = deque(maxlen=1000)  #: last command lines received
 
     def _apply(self) -> None:
-        actual = self.setpoint_a * (1 + self.gain_error) + self.offset_a if self.output_on else 0.0
+        gain = 1 + self.gain_error
+        if self.fault == "runaway" and self.setpoint_a != 0.0:
+            gain *= self.RUNAWAY_GAIN
+        actual = self.setpoint_a * gain + self.offset_a if self.output_on else 0.0
         self.world.set_current(self.axis, actual, at=self.clock.now())
 
     def handle(self, line: bytes) -> bytes | None:
