@@ -214,3 +214,40 @@ def test_over_current_stops_the_run_at_once_with_coils_safe(
     source = virtual_lab.current_sources["X"]
     assert source.setpoint_a == 0.0 and source.output_on is False
     assert get_json(client, auth_headers, f"/runs/{run['id']}/events") == []  # no repeat
+
+
+def test_a_stray_malformed_line_is_skipped_and_a_broken_link_fails_the_run(
+    client, auth_headers, demo_system, celery_worker, virtual_lab
+):
+    run = start_run(client, auth_headers, demo_system, repetitions=REPETITIONS, dwell_s=20)
+
+    def one_bad_line_seen():
+        # Shorter than one GSM-19 cycle (15 ms at 200x): at most one garbage line each time.
+        virtual_lab.inject_fault("magnetometer", "garbage")
+        time.sleep(0.01)
+        virtual_lab.clear_fault("magnetometer")
+        time.sleep(0.1)
+        events = get_json(client, auth_headers, f"/runs/{run['id']}/events")
+        return [e for e in events if e["kind"] == "instrument_retry"]
+
+    try:
+        wait_for(lambda: len(all_samples(client, auth_headers, run["id"])) > 10, timeout=30,
+                 what="the run to record samples")
+        skipped = wait_for(one_bad_line_seen, timeout=20, interval=0, what="a skipped line")
+    finally:
+        virtual_lab.clear_fault("magnetometer")
+    assert "magnetometer: skipped a malformed answer" in skipped[0]["message"]
+    assert wait_finished(client, auth_headers, run["id"])["state"] == "solved"
+
+    broken = start_run(client, auth_headers, demo_system, repetitions=REPETITIONS, dwell_s=20)
+    wait_for(lambda: len(all_samples(client, auth_headers, broken["id"])) > 10, timeout=30,
+             what="the run to record samples")
+    virtual_lab.inject_fault("magnetometer", "garbage")
+    try:
+        failed = wait_finished(client, auth_headers, broken["id"])
+    finally:
+        virtual_lab.clear_fault("magnetometer")
+    assert failed["state"] == "failed"
+    assert "magnetometer: 3 malformed answers in a row" in failed["error"]
+    source = virtual_lab.current_sources["X"]
+    assert source.setpoint_a == 0.0 and source.output_on is False

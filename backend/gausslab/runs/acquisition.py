@@ -30,12 +30,14 @@ import socket
 import time
 from collections.abc import Callable
 from datetime import datetime, timedelta
+from typing import TypeVar
 
 from sqlalchemy import insert, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from gausslab.db import utcnow
 from gausslab.hardware.clock import Clock, sleep_until
+from gausslab.hardware.errors import InstrumentError, MalformedResponse
 from gausslab.hardware.gsm19 import Reading
 from gausslab.hardware.station import Station
 from gausslab.runs.models import Procedure, Run, RunEvent, RunState, RunStep, Sample, StepStatus
@@ -45,6 +47,7 @@ from gausslab.runs.service import plan_of, transition
 from gausslab.runs.station_lock import StationLock
 
 log = logging.getLogger(__name__)
+T = TypeVar("T")
 
 #: wall seconds between sample batches (and abort/pause checks)
 BATCH_WALL_S = 0.5
@@ -55,6 +58,9 @@ LOCK_WAIT_S = 30.0
 #: wall seconds between two checks of the station guard
 GUARD_PERIOD_S = 1.0
 ALIVE_STATES = (RunState.running, RunState.paused)
+#: malformed answers in a row an instrument may give before the run fails: one bad line
+#: (noise on a serial line) is skipped and recorded as an event, a broken link is not
+MAX_CONSECUTIVE_MALFORMED = 3
 
 
 class RunAborted(Exception):
@@ -86,6 +92,21 @@ def _measure_current(station: Station, axis: str) -> float:
     """Over the axis's shunt when the station has an ammeter there, else the source's own."""
     measure = getattr(station, "measure_current_a", None)
     return measure(axis) if measure else station.current_sources[axis].current_a
+
+
+def _retrying(rec: Recorder, what: str, read: Callable[[], T], step: int) -> T:
+    """``read()``, skipping up to MAX_CONSECUTIVE_MALFORMED - 1 malformed answers."""
+    for attempt in range(1, MAX_CONSECUTIVE_MALFORMED + 1):
+        try:
+            return read()
+        except MalformedResponse as exc:
+            if attempt == MAX_CONSECUTIVE_MALFORMED:
+                raise InstrumentError(
+                    f"{what}: {attempt} malformed answers in a row; last: {exc}"
+                ) from exc
+            rec.event("instrument_retry", f"{what}: skipped a malformed answer ({exc})",
+                      step=step)
+    raise AssertionError("unreachable")
 
 
 def worker_identity() -> str:
@@ -183,10 +204,17 @@ def _record_step(rec: Recorder, station: Station, run: Run, index: int, planned:
     cycle = timedelta(seconds=station.magnetometer.cycle_s)
     low, high = float("inf"), float("-inf")
     try:
-        while (reading := station.magnetometer.read_reading()).time < ends:
+        def next_reading() -> Reading:
+            return _retrying(rec, "magnetometer", station.magnetometer.read_reading, index)
+
+        while (reading := next_reading()).time < ends:
             if reading.time < started:
                 continue  # taken before the switch
-            currents = {axis: _measure_current(station, axis) for axis in axes}
+            currents = {
+                axis: _retrying(rec, f"current measurement {axis}",
+                                lambda axis=axis: _measure_current(station, axis), index)
+                for axis in axes
+            }
             rec.add_reading(reading, currents, index)
             if fluxgate is not None:
                 _record_fluxgate(rec, fluxgate, index)
