@@ -64,7 +64,18 @@ def _sim(args: argparse.Namespace) -> None:
     from gausslab.sim.lab import run_sim
 
     descriptor = args.descriptor or get_settings().station_file
-    run_sim(descriptor, acceleration=args.acceleration, seed=args.seed)
+    try:
+        run_sim(
+            descriptor,
+            acceleration=args.acceleration,
+            seed=args.seed,
+            preset=args.preset,
+            current_sources=args.current_sources,
+            ammeters=args.ammeters,
+            fluxgate=args.fluxgate,
+        )
+    except ValueError as exc:  # a bad option (e.g. an unknown preset), before anything runs
+        sys.exit(f"gausslab sim: {exc}")
 
 
 def _user_create(args: argparse.Namespace) -> None:
@@ -153,6 +164,12 @@ def build_parser() -> argparse.ArgumentParser:
                      "(default: the station file of the settings)")
     sim.add_argument("--acceleration", type=float, default=200.0)
     sim.add_argument("--seed", type=int, default=1)
+    sim.add_argument("--preset", help="coil system of the thesis: ptb, niemegk or pruhonice")
+    sim.add_argument("--current-sources", choices=["scpi", "modbus"], default="scpi",
+                     help="SCPI on serial ports, or Modbus TCP with a watchdog")
+    sim.add_argument("--ammeters", choices=["34401a", "3458a"],
+                     help="measure the coil currents over shunts (default: none)")
+    sim.add_argument("--fluxgate", action="store_true", help="add a fluxgate under test")
     sim.set_defaults(func=_sim)
 
     demo = commands.add_parser("demo", help="run everything embedded, with the virtual lab")
