@@ -180,15 +180,15 @@ class _Opening:
         self.opened.append(thing)
         return thing
 
-    def serial(self, port: str, baudrate: int) -> SerialTransport:
-        return self.track(SerialTransport(port, baudrate))
+    def serial(self, port: str, baudrate: int, name: str) -> SerialTransport:
+        return self.track(SerialTransport(port, baudrate, name=name))
 
     def gpib(self, port: str, address: int) -> PrologixGpib:
         """A GPIB transport to ``address`` behind the (shared) Prologix controller on ``port``."""
         if port not in self.adapters:
             self.adapters[port] = self.track(
                 PrologixAdapter(
-                    SerialTransport(port),
+                    SerialTransport(port, name="Prologix GPIB adapter"),
                     read_timeout_ms=self.prologix_timeouts_ms[port],
                     name=f"Prologix {port}",
                 )
@@ -211,7 +211,7 @@ def _magnetometer(section: Mapping[str, Any]) -> Callable[[_Opening], GSM19]:
         raise ValueError(f"station descriptor: {where} mode {mode!r} unknown (use one of {MODES})")
 
     def open_(opening: _Opening) -> GSM19:
-        transport = opening.serial(port, baudrate)
+        transport = opening.serial(port, baudrate, "GSM-19")
         return GSM19(transport, opening.clock, cycle_s=cycle_s, mode=mode)
 
     return open_
@@ -228,7 +228,7 @@ def _current_source(axis: str, section: Mapping[str, Any]) -> Callable[[_Opening
         timeout_s = _number(section, "timeout_s", where, 3.0)
 
         def open_scpi(opening: _Opening) -> ScpiCurrentSource:
-            transport = opening.serial(port, baudrate)
+            transport = opening.serial(port, baudrate, name)
             return ScpiCurrentSource(
                 transport, max_current_a=max_current_a, name=name, timeout=timeout_s
             )
@@ -312,7 +312,7 @@ def _ammeter(
             )
         else:
             voltmeter = Agilent34401A(
-                opening.serial(port, baudrate),
+                opening.serial(port, baudrate, f"34401A {axis}"),
                 name=f"34401A {axis}",
                 timeout=timeout_s,
                 line_frequency_hz=line_frequency_hz,
@@ -334,7 +334,8 @@ def _fluxgate(section: Mapping[str, Any]) -> Callable[[_Opening], Fluxgate]:
     rate_hz = _number(section, "rate_hz", where, 10.0)
 
     def open_(opening: _Opening) -> Fluxgate:
-        return Fluxgate(opening.serial(port, baudrate), opening.clock, rate_hz=rate_hz)
+        return Fluxgate(opening.serial(port, baudrate, "fluxgate"), opening.clock,
+                        rate_hz=rate_hz)
 
     return open_
 
@@ -425,6 +426,8 @@ class Station:
     ammeters: dict[str, ShuntAmmeter] = field(default_factory=dict)
     #: the magnetometer under test, if the station has one
     fluxgate: Fluxgate | None = None
+    #: after leaving the ``with`` block: whether every source confirmed 0 A, output off
+    safe_confirmed: bool | None = None
 
     @classmethod
     def from_descriptor(cls, descriptor: str | PathLike[str] | Mapping[str, Any]) -> Station:
@@ -526,7 +529,8 @@ class Station:
         tb: TracebackType | None,
     ) -> None:
         try:
-            if not self.safe_state():
+            self.safe_confirmed = self.safe_state()
+            if not self.safe_confirmed:
                 log.error("station %s: safe state not confirmed for every source", self.name)
         finally:
             self.close()

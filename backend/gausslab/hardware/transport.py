@@ -64,14 +64,18 @@ class SerialTransport:
     exclusive : lock the port (flock) so two processes cannot drive the same
         instrument at once. Applies to device paths only: a URL is not a local
         device (a TCP serial server decides itself whom it serves).
+    name : the instrument on the port, for error messages.
     """
 
     # pyserial reconfigures the port (tcsetattr) whenever its timeout changes,
     # so read_line polls with a fixed short timeout and keeps its own deadline.
     _POLL_S = 0.02
 
-    def __init__(self, port: str, baudrate: int = 9600, *, exclusive: bool = True) -> None:
+    def __init__(self, port: str, baudrate: int = 9600, *, exclusive: bool = True,
+                 name: str | None = None) -> None:
         self.port = port
+        # Errors name the instrument as well as the port: "34401A X on /dev/ttyUSB1".
+        self.label = f"{name} on {port}" if name else port
         try:
             if is_url(port):
                 self._serial = serial.serial_for_url(
@@ -83,7 +87,7 @@ class SerialTransport:
                 )
         except (*_PORT_ERRORS, ValueError) as exc:
             # ValueError: a URL with an unknown scheme or malformed host:port.
-            raise InstrumentError(f"cannot open serial port {port}: {exc}") from exc
+            raise InstrumentError(f"cannot open serial port {self.label}: {exc}") from exc
         # Bytes after the last terminator are kept for the next read_line, so a
         # timeout in the middle of a line does not corrupt the following one.
         self._buffer = bytearray()
@@ -93,7 +97,7 @@ class SerialTransport:
             self._serial.write(data)
             self._serial.flush()
         except _PORT_ERRORS as exc:
-            raise InstrumentError(f"write to {self.port} failed: {exc}") from exc
+            raise InstrumentError(f"write to {self.label} failed: {exc}") from exc
 
     def read_line(self, timeout: float, terminator: bytes = b"\n") -> bytes:
         deadline = time.monotonic() + timeout
@@ -107,21 +111,21 @@ class SerialTransport:
             if time.monotonic() >= deadline:
                 received = bytes(self._buffer)
                 raise InstrumentTimeout(
-                    f"no complete line from {self.port} within {timeout:g} s"
+                    f"no complete line from {self.label} within {timeout:g} s"
                     f" (received {received!r})",
                     received,
                 )
             try:
                 self._buffer += self._serial.read(self._serial.in_waiting or 1)
             except _PORT_ERRORS as exc:
-                raise InstrumentError(f"read from {self.port} failed: {exc}") from exc
+                raise InstrumentError(f"read from {self.label} failed: {exc}") from exc
 
     def clear_input(self) -> None:
         self._buffer.clear()
         try:
             self._serial.reset_input_buffer()
         except _PORT_ERRORS as exc:
-            raise InstrumentError(f"clearing input of {self.port} failed: {exc}") from exc
+            raise InstrumentError(f"clearing input of {self.label} failed: {exc}") from exc
 
     def close(self) -> None:
         try:

@@ -44,7 +44,7 @@ from gausslab.runs.models import Procedure, Run, RunEvent, RunState, RunStep, Sa
 from gausslab.runs.plans import PlannedStep, first_step_of
 from gausslab.runs.schemas import InterlockSettings
 from gausslab.runs.service import plan_of, transition
-from gausslab.runs.station_lock import StationLock
+from gausslab.runs.station_lock import StationLock, unsafe_marker
 
 log = logging.getLogger(__name__)
 T = TypeVar("T")
@@ -386,8 +386,10 @@ def _acquire_claimed(session: Session, run: Run, open_station: Callable[[], Stat
     plan = plan_of(run)
     clock: Clock | None = None
     rec: Recorder | None = None
+    opened: list[Station] = []
     try:
         with open_station() as station:  # leaving it, always: coils in the safe state
+            opened.append(station)
             clock = station.clock
             rec = Recorder(session, run, clock)
             if run.resumes:
@@ -405,16 +407,18 @@ def _acquire_claimed(session: Session, run: Run, open_station: Callable[[], Stat
                                    "(fluxgate) for a magnetometer calibration")
             _carry_out(rec, station, run, plan)
     except RunAborted as exc:
-        return _finish(session, run, clock, rec, RunState.aborted, str(exc))
+        return _finish(session, run, clock, rec, RunState.aborted, str(exc), opened)
     except Exception as exc:
         log.exception("run %s failed during acquisition", run.id)
-        return _finish(session, run, clock, rec, RunState.failed, f"acquisition failed: {exc}")
-    return _finish(session, run, clock, rec, RunState.acquired)
+        return _finish(session, run, clock, rec, RunState.failed, f"acquisition failed: {exc}",
+                       opened)
+    return _finish(session, run, clock, rec, RunState.acquired, None, opened)
 
 
 def _finish(session: Session, run: Run, clock: Clock | None, rec: Recorder | None,
-            state: RunState, error: str | None = None) -> RunState:
-    """End the run in ``state``, keeping every sample that reached the buffer."""
+            state: RunState, error: str | None, opened: list[Station]) -> RunState:
+    """End the run in ``state``, keeping every sample that reached the buffer, and say so
+    if the coils could not be confirmed de-energised (the guard then keeps trying)."""
     try:
         if rec is not None:
             rec.write_pending()
@@ -426,20 +430,33 @@ def _finish(session: Session, run: Run, clock: Clock | None, rec: Recorder | Non
         if step.status == StepStatus.recording:
             step.status = StepStatus.abandoned
             step.note = f"the run ended during the step ({state})"
+    if opened and opened[0].safe_confirmed is False:
+        unsafe_marker(run.station).touch()
+        warning = ("the coils could NOT be confirmed de-energised; the station guard keeps "
+                   "trying")
+        session.add(RunEvent(run_id=run.id, time=clock.now() if clock else utcnow(),
+                             kind="safe_state_unconfirmed", message=warning))
+        if state == RunState.acquired:  # the record is complete, the station is not safe
+            state, error = RunState.failed, warning
+        else:
+            error = f"{error}; {warning}"
     transition(session, run, state, error=error)
     run.finished_at = clock.now() if clock else utcnow()
     session.commit()
     return run.state
 
 
-def _safe(open_station: Callable[[], Station]) -> str:
+def _safe(open_station: Callable[[], Station]) -> tuple[bool, str]:
+    """Make the station safe: (confirmed, what happened)."""
     try:
-        with open_station():
+        with open_station() as station:
             pass  # leaving the block is what makes the station safe
-        return "its coils were de-energised"
     except Exception as exc:  # the message says what is unknown
         log.exception("could not reach the station's instruments")
-        return f"its instruments could not be reached ({exc})"
+        return False, f"its instruments could not be reached ({exc})"
+    if station.safe_confirmed:
+        return True, "its coils were de-energised"
+    return False, "its coils could NOT be confirmed de-energised"
 
 
 def guard_station(
@@ -449,18 +466,24 @@ def guard_station(
 
     A run marked running or paused whose station lock is free lost its worker: make the
     coils safe, then queue it again to resume from its checkpoint (or fail it after
-    :data:`MAX_RESUMES`). Returns the ids of the runs to dispatch again.
+    :data:`MAX_RESUMES`). A station whose coils an ended run could not confirm safe gets
+    the safe state again, until it is confirmed. Returns the ids of the runs to dispatch.
     """
     with StationLock(station_name) as lock:
         if not lock.held:
             return []  # an acquisition is alive and holds the station
+        marker = unsafe_marker(station_name)
         with sessions() as session:
             orphans = session.scalars(
                 select(Run).where(Run.station == station_name, Run.state.in_(ALIVE_STATES))
             ).all()
-            if not orphans:
+            if not orphans and not marker.exists():
                 return []
-            safe = _safe(open_station)
+            confirmed, safe = _safe(open_station)
+            if confirmed:
+                marker.unlink(missing_ok=True)
+            else:
+                marker.touch()
             requeued = []
             for run in orphans:
                 message = f"the station worker stopped during acquisition; {safe}"

@@ -22,6 +22,12 @@ def lock_path(station: str) -> Path:
     return get_settings().data_dir / "locks" / f"station-{station}.lock"
 
 
+def unsafe_marker(station: str) -> Path:
+    """Present while the station's coils could not be confirmed de-energised; the guard
+    keeps trying the safe state until it succeeds, then removes it."""
+    return lock_path(station).with_suffix(".unsafe")
+
+
 class StationLock:
     """``with StationLock(name, timeout=…) as held:`` — ``held`` is False if it timed out.
 
