@@ -126,13 +126,18 @@ def _demo(args: argparse.Namespace) -> None:
     upgrade()
     with session_scope() as session:
         seed_demo(session)
-    with VirtualLab(seed=args.seed, acceleration=args.acceleration) as lab:
+    # The thesis's PTB lab: its site noise and coil settling, the coil currents measured as
+    # the voltage over shunts (34401A), and a fluxgate for magnetometer calibrations.
+    lab = VirtualLab(seed=args.seed, acceleration=args.acceleration, preset="ptb",
+                     ammeters="34401a", fluxgate=True)
+    with lab:
         lab.write_descriptor(settings.station_file)
         workers = start_workers()
         try:
             print(f"\nGausslab demo: http://{args.host}:{args.port}/")
             print(f"log in as {DEMO_EMAIL} / {DEMO_PASSWORD}")
-            print(f"virtual lab running {args.acceleration:g}x faster than real time\n", flush=True)
+            print(f"virtual lab (PTB Braunbek coils, thesis Tables 9-18) running "
+                  f"{args.acceleration:g}x faster than real time\n", flush=True)
             uvicorn.run("gausslab.app:app", host=args.host, port=args.port)
         finally:
             for worker in workers:
