@@ -32,7 +32,7 @@ from collections.abc import Callable
 from datetime import datetime, timedelta
 from typing import TypeVar
 
-from sqlalchemy import insert, select
+from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from gausslab.db import utcnow
@@ -40,8 +40,9 @@ from gausslab.hardware.clock import Clock, sleep_until
 from gausslab.hardware.errors import InstrumentError, MalformedResponse
 from gausslab.hardware.gsm19 import Reading
 from gausslab.hardware.station import Station
-from gausslab.runs.models import Procedure, Run, RunEvent, RunState, RunStep, Sample, StepStatus
+from gausslab.runs.models import Procedure, Run, RunEvent, RunState, RunStep, StepStatus
 from gausslab.runs.plans import PlannedStep, first_step_of
+from gausslab.runs.records import SampleRow, write_samples
 from gausslab.runs.schemas import InterlockSettings
 from gausslab.runs.service import plan_of, transition
 from gausslab.runs.station_lock import StationLock, unsafe_marker
@@ -119,12 +120,11 @@ class Recorder:
 
     def __init__(self, session: Session, run: Run, clock: Clock) -> None:
         self.session, self.run, self.clock = session, run, clock
-        self._buffer: list[dict] = []
+        self._buffer: list[SampleRow] = []
         self._flushed_at = time.monotonic()
 
     def add(self, time: datetime, channel: str, value: float, step: int) -> None:
-        self._buffer.append({"run_id": self.run.id, "time": time, "channel": channel,
-                             "value": float(value), "step": step})
+        self._buffer.append(SampleRow(time, channel, float(value), step))
 
     def add_reading(self, reading: Reading, currents_a: dict[str, float], step: int) -> None:
         """One magnetometer reading with the currents sampled with it. The currents get the
@@ -146,7 +146,7 @@ class Recorder:
     def write_pending(self) -> None:
         """Add the buffered samples to the session's transaction."""
         if self._buffer:
-            self.session.execute(insert(Sample), self._buffer)
+            write_samples(self.session, self.run.id, self._buffer)  # COPY on PostgreSQL
             self._buffer = []
 
     def flush(self) -> None:
