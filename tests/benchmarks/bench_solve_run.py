@@ -49,9 +49,12 @@ def store(session, record) -> int:
                             ended_at=t0 + timedelta(seconds=float(end)))
                     for i, (level, start, end) in enumerate(zip(
                         record["levels"], record["step_start_s"], record["step_end_s"])))
-    rows = [{"run_id": run.id, "time": t, "channel": channel, "value": float(v)}
+    # Each sample names the step it was recorded in, as the acquisition writes it.
+    step = np.searchsorted(record["step_start_s"], record["time_s"], side="right") - 1
+    rows = [{"run_id": run.id, "time": t, "channel": channel, "value": float(v),
+             "step": int(k)}
             for channel in ("field_nt", "current_a")
-            for t, v in zip(at, record[channel])]
+            for t, v, k in zip(at, record[channel], step)]
     session.execute(insert(Sample), rows)
     session.commit()
     return run.id
