@@ -115,9 +115,25 @@ def test_validation_names_each_bad_step_and_the_power_limit():
     limits = {"X": plans.AxisLimits("X", 46_500, 1.2, 13.3)}
     plan = plans.coil_constant(axis="X", current_a=1.0, repetitions=1)
     assert plans.validate(plan, limits) == []
-    problems = plans.validate(plan, limits, max_power_w=10.0)
-    assert problems == [f"step {n}: 13.3 W in axis X is above the power limit (10 W)"
+    rated = {"X": plans.AxisLimits("X", 46_500, 1.2, 13.3, max_power_w=10.0)}
+    problems = plans.validate(plan, rated)
+    assert problems == [f"step {n}: 13.3 W in axis X is above its power limit (10 W)"
                         for n in (2, 3)]
     too_much = plans.coil_constant(axis="X", current_a=1.5, repetitions=1)
     assert "step 2: 1.5 A on axis X is above its maximum current (1.2 A)" in plans.validate(
         too_much, limits)
+
+
+def test_an_axis_power_rating_refuses_the_run(client, auth_headers):
+    import secrets
+
+    created = client.post("/api/v1/coil-systems", headers=auth_headers, json={
+        "name": f"power-rated {secrets.token_hex(3)}", "kind": "helmholtz",
+        "axes": [{"name": "X", "orientation": "N-S", "approx_constant_nt_per_a": 46_500,
+                  "resistance_ohm": 13.3, "max_current_a": 1.2, "max_power_w": 10}]})
+    assert created.status_code == 201, created.text
+    assert created.json()["axes"][0]["max_power_w"] == 10
+    refused = client.post("/api/v1/runs", headers=auth_headers, json={
+        "coil_system_id": created.json()["id"], "axis": "X", "current_a": 1.0})
+    assert refused.status_code == 422
+    assert "13.3 W in axis X is above its power limit (10 W)" in refused.json()["detail"]

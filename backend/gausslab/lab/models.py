@@ -34,6 +34,8 @@ class CoilAxis(Base):
     approx_constant_nt_per_a: Mapped[float]
     resistance_ohm: Mapped[float]
     max_current_a: Mapped[float]
+    # I²R the winding may dissipate, W (None: only the current limit applies)
+    max_power_w: Mapped[float | None]
 
     coil_system: Mapped[CoilSystem] = relationship(back_populates="axes")
 

@@ -18,6 +18,10 @@ class CoilAxisBase(BaseModel):
     approx_constant_nt_per_a: float = Field(gt=0, description="approximate coil constant, nT/A")
     resistance_ohm: float = Field(gt=0)
     max_current_a: float = Field(gt=0, description="maximum current of this axis, A")
+    max_power_w: float | None = Field(
+        default=None, gt=0, description="power the winding may dissipate (I²R), W; "
+        "sequences beyond it are refused"
+    )
 
 
 class CoilAxisRead(CoilAxisBase):

@@ -102,15 +102,15 @@ class AxisLimits:
     approx_constant_nt_per_a: float
     max_current_a: float
     resistance_ohm: float
+    max_power_w: float | None = None
 
 
 def validate(plan: Sequence[PlannedStep], axes: Mapping[str, AxisLimits], *,
-             max_power_w: float | None = None,
              ambient_nt: float = ASSUMED_AMBIENT_NT) -> list[str]:
     """Reasons the plan must not run (empty: it may). Checked per step:
 
     - every axis named exists and its current is within its maximum;
-    - the coil power I²R per axis within ``max_power_w`` when given;
+    - the coil power I²R per axis within its ``max_power_w`` when it has one;
     - the total field cannot leave the magnetometer's range: the coil field, from the
       approximate constants and treating the axes as orthogonal, plus the ambient field in
       the worst direction must stay below the upper limit (the lower bound needs the site's
@@ -130,10 +130,10 @@ def validate(plan: Sequence[PlannedStep], axes: Mapping[str, AxisLimits], *,
                     f"current ({limits.max_current_a:g} A)"
                 )
             power = current * current * limits.resistance_ohm
-            if max_power_w is not None and power > max_power_w:
+            if limits.max_power_w is not None and power > limits.max_power_w:
                 problems.append(
-                    f"step {number}: {power:.1f} W in axis {axis} is above the power limit "
-                    f"({max_power_w:g} W)"
+                    f"step {number}: {power:.1f} W in axis {axis} is above its power limit "
+                    f"({limits.max_power_w:g} W)"
                 )
         coil_nt = math.sqrt(sum(
             (axes[a].approx_constant_nt_per_a * c) ** 2

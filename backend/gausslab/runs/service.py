@@ -76,7 +76,8 @@ def create_run(session: Session, data: RunCreate, *, operator: User, station: st
         raise Invalid(f"coil_system_id: coil system {data.coil_system_id} does not exist")
     axes, plan = draft_plan(coil_system, data)
     limits = {a.name: plans.AxisLimits(a.name, a.approx_constant_nt_per_a, a.max_current_a,
-                                       a.resistance_ohm) for a in coil_system.axes}
+                                       a.resistance_ohm, a.max_power_w)
+              for a in coil_system.axes}
     if problems := plans.validate(plan, limits):
         more = len(problems) - MAX_PROBLEMS
         raise Invalid("the sequence cannot run: " + "; ".join(problems[:MAX_PROBLEMS])
