@@ -34,6 +34,25 @@ from gausslab.hardware.transport import Transport
 log = logging.getLogger(__name__)
 
 
+def safe_state(source) -> bool:
+    """Set ``source`` to 0 A, then switch its output off; never raises.
+
+    Returns True when both commands were confirmed. Called from ``finally`` blocks, so a
+    fault here is logged, not raised, and the second command is tried even if the first
+    failed. Any source with ``current_setpoint_a``, ``output_enabled`` and ``name`` will do.
+    """
+    ok = True
+    # Zero the current before opening the output: breaking an energised
+    # coil circuit would induce a voltage spike.
+    for attribute, value in (("current_setpoint_a", 0.0), ("output_enabled", False)):
+        try:
+            setattr(source, attribute, value)
+        except Exception as exc:  # noqa: BLE001 - must not raise from a finally block
+            log.error("%s: safe state: setting %s failed: %s", source.name, attribute, exc)
+            ok = False
+    return ok
+
+
 def _parse_bool(response: str) -> bool:
     if response not in ("0", "1"):
         raise ValueError(response)
@@ -96,22 +115,8 @@ class ScpiCurrentSource(ScpiInstrument):
     current_a = measurement("MEAS:CURR?", "Measure the output current in A.", get_process=float)
 
     def safe_state(self) -> bool:
-        """Set 0 A, then switch the output off; never raises.
-
-        Returns True when both commands were confirmed. Called from ``finally``
-        blocks, so a fault here is logged, not raised, and the second command
-        is tried even if the first failed.
-        """
-        ok = True
-        # Zero the current before opening the output: breaking an energised
-        # coil circuit would induce a voltage spike.
-        for attribute, value in (("current_setpoint_a", 0.0), ("output_enabled", False)):
-            try:
-                setattr(self, attribute, value)
-            except Exception as exc:  # noqa: BLE001 - must not raise from a finally block
-                log.error("%s: safe state: setting %s failed: %s", self.name, attribute, exc)
-                ok = False
-        return ok
+        """Set 0 A, then switch the output off; never raises (see :func:`safe_state`)."""
+        return safe_state(self)
 
     def close(self) -> None:
         """Release the serial port."""

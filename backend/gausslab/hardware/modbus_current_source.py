@@ -68,6 +68,7 @@ from pymodbus.client.base import ModbusBaseSyncClient
 from pymodbus.exceptions import ConnectionException, ModbusException, ModbusIOException
 from pymodbus.framer import FramerType
 
+from gausslab.hardware.current_source import safe_state
 from gausslab.hardware.errors import (
     InstrumentError,
     InstrumentRejected,
@@ -402,22 +403,8 @@ class ModbusCurrentSource:
 
     # -- life cycle -------------------------------------------------------------
     def safe_state(self) -> bool:
-        """Set 0 A, then switch the output off; never raises.
-
-        Returns True when both writes were acknowledged. Called from ``finally``
-        blocks, so a fault here is logged, not raised, and the second write is
-        tried even if the first failed.
-        """
-        ok = True
-        # Zero the current before opening the output: breaking an energised
-        # coil circuit would induce a voltage spike.
-        for attribute, value in (("current_setpoint_a", 0.0), ("output_enabled", False)):
-            try:
-                setattr(self, attribute, value)
-            except Exception as exc:  # noqa: BLE001 - must not raise from a finally block
-                log.error("%s: safe state: setting %s failed: %s", self.name, attribute, exc)
-                ok = False
-        return ok
+        """Set 0 A, then switch the output off; never raises (acknowledged writes: True)."""
+        return safe_state(self)
 
     def close(self) -> None:
         """Stop the heartbeat and close the connection; never raises.

@@ -98,7 +98,29 @@ class PtyPort:
                 pass
 
 
-class _Emulator:
+class Faultable:
+    """A device tests can make misbehave: ``device.fault = "silent"``; None is normal.
+
+    Subclasses list their faults in ``faults`` and have a ``name`` for messages.
+    """
+
+    faults: tuple[str, ...] = ()
+    name: str
+    _fault: str | None = None
+
+    @property
+    def fault(self) -> str | None:
+        """The injected fault, or None for normal operation."""
+        return self._fault
+
+    @fault.setter
+    def fault(self, fault: str | None) -> None:
+        if fault is not None and fault not in self.faults:
+            raise ValueError(f"{self.name}: unknown fault {fault!r} (use one of {self.faults})")
+        self._fault = fault
+
+
+class _Emulator(Faultable):
     """A device thread on a pty."""
 
     faults: tuple[str, ...] = ()
@@ -113,17 +135,6 @@ class _Emulator:
     @property
     def port(self) -> str:
         return self.pty.port
-
-    @property
-    def fault(self) -> str | None:
-        """The injected fault, or None for normal operation."""
-        return self._fault
-
-    @fault.setter
-    def fault(self, fault: str | None) -> None:
-        if fault is not None and fault not in self.faults:
-            raise ValueError(f"{self.name}: unknown fault {fault!r} (use one of {self.faults})")
-        self._fault = fault
 
     def start(self) -> None:
         self._thread.start()

@@ -56,6 +56,7 @@ from gausslab.hardware.modbus_current_source import (
     WATCHDOG_REGISTER,
     SourceStatus,
 )
+from gausslab.sim.emulators import Faultable
 from gausslab.sim.world import World
 
 log = logging.getLogger(__name__)
@@ -75,7 +76,7 @@ def _registers_float32(high: int, low: int) -> float:
     return struct.unpack(">f", struct.pack(">HH", high, low))[0]
 
 
-class ModbusCurrentSourceEmulator:
+class ModbusCurrentSourceEmulator(Faultable):
     """Modbus TCP current source feeding coil ``axis`` of the world.
 
     Parameters
@@ -142,17 +143,6 @@ class ModbusCurrentSourceEmulator:
         self._stop = threading.Event()
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._run_logged, name=self.name, daemon=True)
-
-    @property
-    def fault(self) -> str | None:
-        """The injected fault, or None for normal operation."""
-        return self._fault
-
-    @fault.setter
-    def fault(self, fault: str | None) -> None:
-        if fault is not None and fault not in self.faults:
-            raise ValueError(f"{self.name}: unknown fault {fault!r} (use one of {self.faults})")
-        self._fault = fault
 
     @property
     def exception_code(self) -> ExcCodes:

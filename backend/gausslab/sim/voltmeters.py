@@ -42,7 +42,7 @@ import numpy as np
 
 from gausslab.hardware.clock import Clock
 from gausslab.hardware.prologix import ADDRESSES, ESC
-from gausslab.sim.emulators import PtyPort, _Emulator
+from gausslab.sim.emulators import Faultable, PtyPort, _Emulator
 from gausslab.sim.world import World
 
 log = logging.getLogger(__name__)
@@ -110,7 +110,7 @@ class _Pluggable(_Emulator):
 
 
 # -- GPIB ---------------------------------------------------------------------------
-class GpibDevice:
+class GpibDevice(Faultable):
     """An instrument on the emulated GPIB bus; the controller's thread calls it."""
 
     faults: tuple[str, ...] = ()
@@ -118,17 +118,6 @@ class GpibDevice:
     def __init__(self, name: str) -> None:
         self.name = name
         self._fault: str | None = None
-
-    @property
-    def fault(self) -> str | None:
-        """The injected fault, or None for normal operation."""
-        return self._fault
-
-    @fault.setter
-    def fault(self, fault: str | None) -> None:
-        if fault is not None and fault not in self.faults:
-            raise ValueError(f"{self.name}: unknown fault {fault!r} (use one of {self.faults})")
-        self._fault = fault
 
     def listen(self, message: bytes) -> None:
         """Receive one message addressed to this device (with its terminator)."""
