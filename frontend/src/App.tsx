@@ -5,6 +5,7 @@ import { RequireAuth } from "./auth/RequireAuth";
 import { CoilSystemListPage } from "./lab/CoilSystemListPage";
 import { CoilSystemPage } from "./lab/CoilSystemPage";
 import { AppLayout } from "./layout/AppLayout";
+import { ImportRecordPage } from "./runs/ImportRecordPage";
 import { RunListPage } from "./runs/RunListPage";
 import { RunPage } from "./runs/RunPage";
 
@@ -23,6 +24,7 @@ export function App() {
         <Route path="coil-systems" element={<CoilSystemListPage />} />
         <Route path="coil-systems/:coilSystemId" element={<CoilSystemPage />} />
         <Route path="runs" element={<RunListPage />} />
+        <Route path="runs/import" element={<ImportRecordPage />} />
         <Route path="runs/:runId" element={<RunPage />} />
         <Route path="*" element={<NotFound />} />
       </Route>

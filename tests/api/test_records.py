@@ -233,9 +233,13 @@ def test_decimated_record_keeps_each_buckets_min_and_max(client, auth_headers, l
     assert min(spikes) == channels["field_nt"].min()
 
 
-def test_sql_and_portable_decimation_agree(db_session, long_record):
+@pytest.mark.parametrize("parallel_from_rows", [0, 10**12])  # both forms of the aggregate
+def test_sql_and_portable_decimation_agree(db_session, long_record, monkeypatch,
+                                           parallel_from_rows):
+    from gausslab.runs import records
     from gausslab.runs.records import decimated_record
 
+    monkeypatch.setattr(records, "PARALLEL_FROM_ROWS", parallel_from_rows)
     run_id, t_us, _ = long_record
     start = T0 + timedelta(microseconds=int(t_us[5000]) + 3)
     end = T0 + timedelta(microseconds=int(t_us[21000]))
@@ -372,6 +376,11 @@ def test_csv_export_import_round_trip(client, auth_headers, system, db_session):
     assert [s["commanded_current_a"] for s in steps] == seq["levels"].tolist()
     assert [s["repetition"] for s in steps] == [0, 0, 0, 1, 1, 1, 2, 2, 2, 2]
     assert all(s["status"] == "complete" for s in steps)
+    from gausslab.runs import service
+    from gausslab.runs.models import Run
+
+    # Its parameters are those of an acquired run: the plan drafted from them matches.
+    assert len(service.plan_of(db_session.get(Run, run["id"]))) == len(steps)
 
     exported = client.get(f"/api/v1/runs/{run['id']}/record.csv", headers=auth_headers)
     assert exported.status_code == 200
@@ -454,6 +463,8 @@ def test_bad_files_are_422_naming_file_and_line(client, auth_headers, system, br
         ("both", {"current_a": -1}, "current_a: Input should be greater than 0"),
         ("binary", {}, "junk.bin, line 1: not UTF-8 text"),
         ("late", {"shunt_ohm": R_SHUNT}, "no reading of voltage_v lies within 1.0 s"),
+        ("empty", {"shunt_ohm": R_SHUNT}, "empty.csv: column voltage_v has no readings"),
+        ("both", {"current_a": "inf"}, "current_a: Input should be a finite number"),
     ],
 )
 def test_bad_imports_are_422(client, auth_headers, system, files, form, message):
@@ -465,6 +476,7 @@ def test_bad_imports_are_422(client, auth_headers, system, files, form, message)
         "binary": [("junk.bin", b"\xff\xfe\x00time")],
         "late": [("mag.sec", mag), ("volt.csv", voltmeter_csv(
             T0 + timedelta(hours=2), np.arange(0.0, 10.0), np.zeros(10)))],
+        "empty": [("mag.sec", mag), ("empty.csv", "time,voltage_v\n2026-12-13T01:00:00Z,\n")],
     }[files]
     response = import_files(client, auth_headers, system, chosen, **form)
     assert response.status_code == 422, response.text
@@ -526,3 +538,33 @@ def test_export_streams_in_chunks(db_session, long_record):
     assert header == ["time", "field_nt", "current_a", "quality", "step"]
     first = body.readline().strip().split(",")
     assert float(first[1]) == channels["field_nt"][0] and first[4] == ""
+
+
+def test_portable_path_on_sqlite(tmp_path):
+    """The embedded demo's SQLite: executemany ingestion, numpy M4, the same CSV export."""
+    from sqlalchemy import create_engine, event
+    from sqlalchemy.orm import Session
+
+    from gausslab.migrate import upgrade
+    from gausslab.runs.records import SampleRow, decimated_record, record_csv, write_samples
+
+    url = f"sqlite:///{tmp_path / 'demo.sqlite'}"
+    upgrade(url)
+    engine = create_engine(url)
+    event.listen(engine, "connect", lambda c, _: c.execute("PRAGMA foreign_keys=ON"))
+    with Session(engine) as session:
+        run_id = empty_run(session)
+        rows = [SampleRow(T0 + timedelta(milliseconds=100 * i), "field_nt",
+                          49_000.0 + (i % 97) - (300.0 if i == 777 else 0.0), None)
+                for i in range(3000)]
+        assert write_samples(session, run_id, rows) == 3000
+        session.commit()
+        record = decimated_record(session, run_id, max_points=100)
+        (channel,) = record.channels
+        assert channel.decimated and channel.n_samples == 3000 and len(channel.time) <= 100
+        assert min(channel.value) == 48_700.0 + 777 % 97 and max(channel.value) == 49_096.0
+        text = "".join(record_csv(session, run_id))
+        assert text.splitlines()[1] == "2026-12-13T01:00:00.000000Z,49000.0,"
+        with pytest.raises(ValueError, match="row 0: time"):
+            write_samples(session, run_id, [SampleRow(datetime(2026, 1, 1), "x", 1.0)])
+    engine.dispose()

@@ -14,7 +14,7 @@ import threading
 import pytest
 
 from gausslab.db import session_factory
-from gausslab.runs import acquisition
+from gausslab.runs import acquisition, solving
 from gausslab.runs.models import Run, RunState, Sample
 from gausslab.runs.station_lock import unsafe_marker
 from gausslab.sim.lab import VirtualLab
@@ -138,4 +138,13 @@ def test_magnetometer_procedure_records_the_fluxgate_with_the_currents_of_all_ax
                     "dut_w_nt"):
         assert samples(run_id, channel) == n, channel
     assert samples(run_id, "current_a") == 0
+    with session_factory()() as session:  # ±25 µT per axis stays inside the ±100 µT range
+        overloads = session.query(Sample).filter_by(run_id=run_id, channel="dut_overload")
+        assert {s.value for s in overloads} == {0.0}
     assert all_off(full_lab)
+    assert solving.solve(session_factory(), run_id) == RunState.solved, run_state(run_id)[1]
+    with session_factory()() as session:
+        details = session.get(Run, run_id).result.details
+    # With the coil system's approximate constants (~4e-5 off) and 90° angles (0.01° off)
+    # the device's sensitivities come back to a few 1e-4.
+    assert details["sensitivities"] == pytest.approx(full_lab.fluxgate.sensitivity, abs=5e-4)

@@ -264,7 +264,7 @@ def _record_fluxgate(rec: Recorder, fluxgate, index: int) -> None:
     reading = fluxgate.read_reading()
     for component, value in zip("uvw", reading.field_nt):
         rec.add(reading.time, f"dut_{component}_nt", value, index)
-    rec.add(reading.time, "dut_overload", float(bool(reading.overload)), index)
+    rec.add(reading.time, "dut_overload", float(reading.overloaded), index)
 
 
 def _carry_out(rec: Recorder, station: Station, run: Run, plan: list[PlannedStep]) -> None:

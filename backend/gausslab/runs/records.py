@@ -128,9 +128,12 @@ def write_samples(session: Session, run_id: int, rows: Iterable[SampleRow]) -> i
 
     On PostgreSQL the rows go through one binary ``COPY`` on the session's connection
     (after a flush, so a run added in the same session exists); elsewhere through one
-    executemany. Samples are immutable once stored. Raises ``ValueError`` naming the first
-    bad row (naive time, non-finite value, bad channel name) before anything is stored
-    on PostgreSQL. Returns the number of rows written.
+    executemany. ``rows`` may be any iterable (a generator is streamed, not listed).
+    Samples are immutable once stored. Returns the number of rows written.
+
+    Raises ``ValueError`` naming the first bad row (naive time, non-finite value, channel
+    name not of 1..40 characters); none of the batch is stored then, and on PostgreSQL
+    the transaction is aborted: the caller rolls back.
     """
     session.flush()
     connection = session.connection()
@@ -159,7 +162,7 @@ def _copy_samples(driver_connection, run_id: int, rows: Iterable[SampleRow]) -> 
                 copy.set_types(_COPY_TYPES)
                 write = copy.write_row
                 for time, channel, value, step in rows:
-                    if time.tzinfo is None or not isfinite(value) or len(channel) > 40:
+                    if time.tzinfo is None or not isfinite(value) or not 0 < len(channel) <= 40:
                         raise _bad_row(count, (time, channel, value))
                     write((run_id, time, channel, value, step))
                     count += 1
@@ -222,13 +225,12 @@ class DecimatedRecord:
 # probe into that sub-bucket finds the sample (PostgreSQL has no arg-min aggregate).
 SUB_BUCKETS = 8
 
-_M4_SQL = text(
-    """
-    WITH sub AS MATERIALIZED (
-        -- Joining the sub-bucket starts tells the planner how few groups there are, so it
-        -- aggregates in parallel workers.
-        SELECT s.channel, g.sb, count(*) AS n, min(s.time) AS tf, max(s.time) AS tl,
-               min(s.value) AS lo, max(s.value) AS hi
+# The per-sub-bucket aggregate, in two forms. Joined to the series of sub-bucket starts
+# the planner knows how few groups there are and aggregates in parallel workers (about a
+# quarter faster); but when the statistics do not know the run yet (just imported, being
+# acquired) that form is planned badly, so the plain GROUP BY is used then.
+_SUB_PARALLEL = """
+        SELECT s.channel, g.sb, count(*) AS n, min(s.value) AS lo, max(s.value) AS hi
         FROM generate_series(CAST(:origin AS timestamptz), CAST(:end AS timestamptz),
                              :sub_us * interval '1 microsecond') AS g(sb)
         JOIN samples s ON date_bin(:sub_us * interval '1 microsecond', s.time,
@@ -236,40 +238,64 @@ _M4_SQL = text(
         WHERE s.run_id = :run_id AND s.channel = ANY(:channels)
           AND s.time >= :origin AND s.time <= :end
         GROUP BY s.channel, g.sb
-    ), bucket AS (
+"""
+_SUB_PLAIN = """
+        SELECT channel, date_bin(:sub_us * interval '1 microsecond', time,
+                                 CAST(:origin AS timestamptz)) AS sb,
+               count(*) AS n, min(value) AS lo, max(value) AS hi
+        FROM samples
+        WHERE run_id = :run_id AND channel = ANY(:channels)
+          AND time >= :origin AND time <= :end
+        GROUP BY channel, sb
+"""
+_RANGE_ESTIMATE_SQL = text(
+    "EXPLAIN (FORMAT JSON) SELECT 1 FROM samples WHERE run_id = :run_id "
+    "AND channel = ANY(:channels) AND time >= :origin AND time <= :end"
+)
+# Planned rows from which the statistics evidently know the run.
+PARALLEL_FROM_ROWS = 100_000
+
+_M4_TEMPLATE = """
+    WITH sub AS MATERIALIZED ({sub}    ), bucket AS (
         SELECT channel, date_bin(:width_us * interval '1 microsecond', sb,
-                                 CAST(:origin AS timestamptz)) AS b,
-               sb, n, tf, tl, lo, hi
+                                 CAST(:origin AS timestamptz)) AS b, sb, n, lo, hi
         FROM sub
-    ), extreme AS (
-        (SELECT DISTINCT ON (channel, b) channel, b, tf AS a, tl AS z, lo AS v
+    ), forward AS (
+        -- Per bucket: the earliest sub-bucket holding its lowest, and its highest, value;
+        -- its first sub-bucket (for its first sample).
+        (SELECT DISTINCT ON (channel, b) channel, sb, lo AS v
          FROM bucket ORDER BY channel, b, lo, sb)
         UNION ALL
-        (SELECT DISTINCT ON (channel, b) channel, b, tf, tl, hi
+        (SELECT DISTINCT ON (channel, b) channel, sb, hi
          FROM bucket ORDER BY channel, b, hi DESC, sb)
-    ), ends AS (
-        SELECT channel, array_agg(tf) || array_agg(tl) AS times, sum(n) AS n
-        FROM (SELECT channel, b, min(tf) AS tf, max(tl) AS tl, sum(n) AS n
-              FROM bucket GROUP BY channel, b) AS per_bucket
-        GROUP BY channel
+        UNION ALL
+        SELECT channel, min(sb), NULL FROM bucket GROUP BY channel, b
+    ), backward AS (  -- its last sub-bucket (for its last sample)
+        SELECT channel, max(sb) AS sb FROM bucket GROUP BY channel, b
     )
-    -- Each bucket's lowest and highest: an index probe into the sub-bucket holding it.
-    SELECT e.channel, p.time, p.value, NULL::bigint AS id, NULL::numeric AS n
-    FROM extreme e CROSS JOIN LATERAL (
+    -- Each point: an index probe into one sub-bucket (LIMIT 1: a probe whatever the
+    -- statistics say).
+    SELECT f.channel, p.time, p.value, NULL::numeric AS n
+    FROM forward f CROSS JOIN LATERAL (
         SELECT s.time, s.value FROM samples s
-        WHERE s.run_id = :run_id AND s.channel = e.channel AND s.time >= e.a
-          AND s.time <= e.z AND s.value = e.v
+        WHERE s.run_id = :run_id AND s.channel = f.channel AND s.time >= f.sb
+          AND s.time < f.sb + :sub_us * interval '1 microsecond' AND s.time <= :end
+          AND (f.v IS NULL OR s.value = f.v)
         ORDER BY s.time LIMIT 1
     ) p
     UNION ALL
-    -- Each bucket's first and last: one index scan per channel.
-    SELECT c.channel, p.time, p.value, p.id, c.n
-    FROM ends c CROSS JOIN LATERAL (
-        SELECT s.time, s.value, s.id FROM samples s
-        WHERE s.run_id = :run_id AND s.channel = c.channel AND s.time = ANY(c.times)
+    SELECT k.channel, p.time, p.value, NULL
+    FROM backward k CROSS JOIN LATERAL (
+        SELECT s.time, s.value FROM samples s
+        WHERE s.run_id = :run_id AND s.channel = k.channel AND s.time >= k.sb
+          AND s.time < k.sb + :sub_us * interval '1 microsecond' AND s.time <= :end
+        ORDER BY s.time DESC LIMIT 1
     ) p
-    """
-)
+    UNION ALL
+    SELECT channel, NULL, NULL, sum(n) FROM sub GROUP BY channel
+"""
+_M4_SQL = {parallel: text(_M4_TEMPLATE.format(sub=sub))
+           for parallel, sub in ((True, _SUB_PARALLEL), (False, _SUB_PLAIN))}
 
 
 def _m4_python(time_us: np.ndarray, values: np.ndarray, *, origin_us: int,
@@ -315,7 +341,8 @@ def decimated_record(
     of the requested channels; ``channels`` to all the run's channels.
 
     ``in_database``: bucket in SQL (PostgreSQL; its default) or in numpy after fetching
-    the range (the portable path, the default elsewhere); both give the same points.
+    the range (the portable path, the default elsewhere); both give the same points
+    (except which one is kept where a channel has several samples at one instant).
     """
     if session.get(Run, run_id) is None:
         raise NotFound(f"run {run_id} does not exist")
@@ -354,7 +381,7 @@ def decimated_record(
     to_decimate: list[str] = []
     for name in names:
         # Counting at most max_points + 1 index entries says whether to decimate.
-        probe = in_range(select(Sample.id)).where(Sample.channel == name).limit(max_points + 1)
+        probe = in_range(select(Sample.time)).where(Sample.channel == name).limit(max_points + 1)
         if session.scalar(select(func.count()).select_from(probe.subquery())) > max_points:
             to_decimate.append(name)
             continue
@@ -381,35 +408,32 @@ def decimated_record(
 
 def _m4_in_database(session: Session, run_id: int, names: list[str], lo: datetime,
                     hi: datetime, width_us: int) -> dict[str, ChannelRecord]:
-    # Hash aggregation whatever the statistics say (fresh samples are not analysed yet),
-    # and no JIT compilation for a query that runs once; restored afterwards.
+    # Hash aggregation whatever the statistics say (the samples of a run being acquired or
+    # just imported are not analysed yet, and a sort of 10⁶ rows would spill to disk), and
+    # no JIT compilation for a query that runs once; both restored afterwards.
     old = session.execute(text(
         "SELECT current_setting('enable_sort'), current_setting('jit'), "
         "set_config('enable_sort', 'off', true), set_config('jit', 'off', true)")).one()
-    try:
-        rows = session.execute(_M4_SQL, {
-            "run_id": run_id, "channels": names, "origin": lo, "end": hi,
-            "width_us": width_us, "sub_us": width_us // SUB_BUCKETS,
-        }).all()
-    finally:
-        session.execute(text("SELECT set_config('enable_sort', :sort, true), "
-                             "set_config('jit', :jit, true)"), {"sort": old[0], "jit": old[1]})
-    extremes: dict[str, set[tuple[datetime, float]]] = {n: set() for n in names}
-    ends: dict[str, dict[datetime, tuple[int, float]]] = {n: {} for n in names}
+    params = {"run_id": run_id, "channels": names, "origin": lo, "end": hi,
+              "width_us": width_us, "sub_us": width_us // SUB_BUCKETS}
+    (plan,) = session.execute(_RANGE_ESTIMATE_SQL, params).scalar()
+    parallel = plan["Plan"]["Plan Rows"] >= PARALLEL_FROM_ROWS
+    rows = session.execute(_M4_SQL[parallel], params).all()
+    # (After an error the transaction is rolled back, which restores them as well.)
+    session.execute(text("SELECT set_config('enable_sort', :sort, true), "
+                         "set_config('jit', :jit, true)"), {"sort": old[0], "jit": old[1]})
+    points: dict[str, set[tuple[datetime, float]]] = {n: set() for n in names}
     count = dict.fromkeys(names, 0)
-    for channel, time, value, sample_id, n in rows:
-        if sample_id is None:
-            extremes[channel].add((time, value))
-            continue
-        count[channel] = int(n)
-        known = ends[channel].get(time)
-        if known is None or sample_id < known[0]:  # several at one instant: the first stored
-            ends[channel][time] = (sample_id, value)
+    for channel, time, value, n in rows:
+        if time is None:
+            count[channel] = int(n)
+        else:
+            points[channel].add((time, value))
     result = {}
     for name in names:
-        points = sorted(extremes[name] | {(t, v) for t, (_, v) in ends[name].items()})
-        result[name] = ChannelRecord(name, [t.astimezone(UTC) for t, _ in points],
-                                     [v for _, v in points], count[name], True)
+        ordered = sorted(points[name])
+        result[name] = ChannelRecord(name, [t.astimezone(UTC) for t, _ in ordered],
+                                     [v for _, v in ordered], count[name], True)
     return result
 
 
@@ -580,6 +604,9 @@ def parse_csv(text_: str, *, name: str) -> TimeRecord:
             values[c].append(v)
     if not times:
         raise ValueError(f"{name}: no data lines after the header (line {header_number})")
+    for c, v in values.items():
+        if all(math.isnan(x) for x in v):
+            raise ValueError(f"{name}: column {c} has no readings (every cell is empty)")
     record = TimeRecord(
         name=name, format="csv", time_us=np.array(times, dtype=np.int64),
         channels={c: np.array(v) for c, v in values.items()},
@@ -856,7 +883,11 @@ def import_coil_constant_run(
     end_us = np.where(steps.stop_index < n, time_us[np.minimum(steps.stop_index, n - 1)],
                       time_us[-1] + 1)
     durations = (end_us - start_us) / 1e6
+    # The keys of an acquired coil-constant run (its plan can be drafted again from them),
+    # then what the import found.
     parameters = {
+        "axis": axis.name,
+        "axes": [axis.name],
         "current_a": data.current_a,
         "repetitions": int(steps.repetition.max()) + 1,
         "dwell_s": round(float(np.median(durations)), 3),

@@ -44,8 +44,15 @@ def import_run(
         "instrument logs are merged by timestamp onto the magnetometer's")],
     data: Annotated[RecordImportForm, Form()],
 ) -> RunRead:
-    """Import a recorded coil-constant sequence: the steps are found in the measured
-    current, the run is stored as acquired and its solve is queued."""
+    """Import a recorded coil-constant sequence (zero, +I, −I steps): the logs are merged
+    by timestamp onto the magnetometer's, the steps are found in the measured current, the
+    run is stored as acquired and its solve is queued.
+
+    Files: **CSV** with a header line: ``time`` (ISO 8601 with a UTC offset, e.g.
+    ``2026-12-13T10:00:00.25Z``) and channel columns ``field_nt``, ``current_a``,
+    ``voltage_v`` (with ``shunt_ohm``), ``quality``, ``x_nt`` … (an empty cell is a missing
+    reading; a ``step`` column is ignored), or **IAGA-2002** (F → ``field_nt``;
+    99999/88888 are missing). A bad file is a 422 naming the file and line."""
     uploads = [(f.filename or f"file {i + 1}", f.file.read()) for i, f in enumerate(files)]
     run = records.import_coil_constant_run(session, uploads, data, operator=user)
     session.commit()  # the solve worker must find the run: enqueue only after commit

@@ -217,25 +217,28 @@ class RecordImportForm(BaseModel):
     procedure: Literal[Procedure.coil_constant] = Procedure.coil_constant
     coil_system_id: int
     axis: str = Field(min_length=1, max_length=10, examples=["X"])
-    current_a: float = Field(gt=0, description="magnitude of the +I and −I steps, A")
+    current_a: float = Field(gt=0, allow_inf_nan=False,
+                             description="magnitude of the +I and −I steps, A")
     dead_band_s: float = Field(
-        default=3.0, ge=0.0, description="settling time dropped after each detected switch, s"
+        default=3.0, ge=0.0, allow_inf_nan=False,
+        description="settling time dropped after each detected switch, s"
     )
     drift_limit_nt: float | None = Field(
-        default=20.0, gt=0,
+        default=20.0, gt=0, allow_inf_nan=False,
         description="exclude a repetition whose ambient field varies by more than this (nT); "
         "empty: keep every repetition",
     )
     max_gap_s: float = Field(
-        default=1.0, ge=0.0,
+        default=1.0, ge=0.0, allow_inf_nan=False,
         description="separate logs: largest time difference to the nearest reading merged "
         "onto a magnetometer reading, s",
     )
     shunt_ohm: float | None = Field(
-        default=None, gt=0, description="shunt resistance, Ω, for current_a = voltage_v / R"
+        default=None, gt=0, allow_inf_nan=False,
+        description="shunt resistance, Ω, for current_a = voltage_v / R"
     )
     level_tolerance_a: float | None = Field(
-        default=None, gt=0,
+        default=None, gt=0, allow_inf_nan=False,
         description="a reading belongs to a level (0, +I, −I) within this many A; "
         "default 10 % of current_a",
     )

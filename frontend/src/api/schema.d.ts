@@ -272,8 +272,15 @@ export interface paths {
         put?: never;
         /**
          * Import Run
-         * @description Import a recorded coil-constant sequence: the steps are found in the measured
-         *     current, the run is stored as acquired and its solve is queued.
+         * @description Import a recorded coil-constant sequence (zero, +I, −I steps): the logs are merged
+         *     by timestamp onto the magnetometer's, the steps are found in the measured current, the
+         *     run is stored as acquired and its solve is queued.
+         *
+         *     Files: **CSV** with a header line: ``time`` (ISO 8601 with a UTC offset, e.g.
+         *     ``2026-12-13T10:00:00.25Z``) and channel columns ``field_nt``, ``current_a``,
+         *     ``voltage_v`` (with ``shunt_ohm``), ``quality``, ``x_nt`` … (an empty cell is a missing
+         *     reading; a ``step`` column is ignored), or **IAGA-2002** (F → ``field_nt``;
+         *     99999/88888 are missing). A bad file is a 422 naming the file and line.
          */
         post: operations["import_run_api_v1_runs_import_post"];
         delete?: never;
@@ -691,6 +698,11 @@ export interface components {
              */
             max_current_a: number;
             /**
+             * Max Power W
+             * @description power the winding may dissipate (I²R), W; sequences beyond it are refused
+             */
+            max_power_w?: number | null;
+            /**
              * Name
              * @example X
              */
@@ -717,6 +729,11 @@ export interface components {
              * @description maximum current of this axis, A
              */
             max_current_a: number;
+            /**
+             * Max Power W
+             * @description power the winding may dissipate (I²R), W; sequences beyond it are refused
+             */
+            max_power_w?: number | null;
             /**
              * Name
              * @example X

@@ -1,8 +1,13 @@
-/** Coil constant of each repetition (thesis Figs 20, 21), with the mean and its U (k=2) band. */
+/**
+ * A value of each repetition (thesis Figs 20, 21, 24–26): the coil constant per repetition with
+ * the result and its U (k=2) band, or any other `per_repetition_*` series of a result's details
+ * with its mean.
+ */
 import { useId, useMemo } from "react";
 
 import type { Schemas } from "../api/client";
 import { Plot, type PlotData, type PlotLayout } from "../plot/Plot";
+import { type RepetitionSeries, repetitionSeries } from "./resultDetails";
 
 type Result = Schemas["ResultRead"];
 
@@ -13,11 +18,9 @@ export interface Repetitions {
   excludedReason: string[];
 }
 
-/** The per-repetition values of a result's details, split into used and excluded. */
-export function repetitionsOf(details: Result["details"]): Repetitions {
-  const raw = Array.isArray(details["per_repetition_nt_per_a"])
-    ? (details["per_repetition_nt_per_a"] as unknown[])
-    : [];
+/** The per-repetition values of a result's details (under `key`), split into used and excluded. */
+export function repetitionsOf(details: Result["details"], key = "per_repetition_nt_per_a"): Repetitions {
+  const raw = Array.isArray(details[key]) ? (details[key] as unknown[]) : [];
   const excluded = new Map<number, string>();
   if (Array.isArray(details["excluded"])) {
     for (const entry of details["excluded"] as unknown[]) {
@@ -39,38 +42,63 @@ export function repetitionsOf(details: Result["details"]): Repetitions {
   return out;
 }
 
-export function RepetitionPlot({ result }: { result: Result }) {
-  const headingId = useId();
-  const reps = useMemo(() => repetitionsOf(result.details), [result.details]);
-  const rawValues = useMemo(
-    () => (result.details["per_repetition_nt_per_a"] as (number | null)[] | undefined) ?? [],
-    [result.details],
+const capitalised = (text: string) => text.charAt(0).toUpperCase() + text.slice(1);
+
+/** One plot per `per_repetition_*` series of the result's details (none: nothing). */
+export function RepetitionPlots({ result }: { result: Result }) {
+  const series = useMemo(() => repetitionSeries(result), [result]);
+  return (
+    <>
+      {series.map((s) => (
+        <RepetitionPlot key={s.key} result={result} series={s} />
+      ))}
+    </>
   );
+}
+
+const mean = (values: number[]) => values.reduce((sum, v) => sum + v, 0) / values.length;
+
+export function RepetitionPlot({ result, series }: { result: Result; series: RepetitionSeries }) {
+  const headingId = useId();
+  const reps = useMemo(() => repetitionsOf(result.details, series.key), [result.details, series.key]);
+  const rawValues = series.values;
   const last = Math.max(rawValues.length - 1, 0);
+  const unit = series.unit;
+  const what = capitalised(series.quantity);
 
   const data = useMemo<PlotData[]>(() => {
     const x = [-0.5, last + 0.5];
-    const lo = result.value - result.expanded_uncertainty;
-    const hi = result.value + result.expanded_uncertainty;
+    // the result's own series: the result and its U band; another: the mean of its values
+    const centre = series.main ? result.value : reps.value.length ? mean(reps.value) : Number.NaN;
+    const band: PlotData[] = series.main
+      ? [
+          {
+            type: "scatter",
+            mode: "lines",
+            x: [...x, ...x.slice().reverse()],
+            y: [
+              result.value - result.expanded_uncertainty,
+              result.value - result.expanded_uncertainty,
+              result.value + result.expanded_uncertainty,
+              result.value + result.expanded_uncertainty,
+            ],
+            fill: "toself",
+            fillcolor: "rgba(31, 95, 168, 0.15)",
+            line: { width: 0 },
+            name: `U (k=${result.coverage_factor})`,
+            hoverinfo: "skip",
+          },
+        ]
+      : [];
     return [
-      {
-        type: "scatter",
-        mode: "lines",
-        x: [...x, ...x.slice().reverse()],
-        y: [lo, lo, hi, hi],
-        fill: "toself",
-        fillcolor: "rgba(31, 95, 168, 0.15)",
-        line: { width: 0 },
-        name: `U (k=${result.coverage_factor})`,
-        hoverinfo: "skip",
-      },
+      ...band,
       {
         type: "scatter",
         mode: "lines",
         x,
-        y: [result.value, result.value],
+        y: [centre, centre],
         line: { color: "#1f5fa8", dash: "dash", width: 1 },
-        name: "mean",
+        name: series.main ? "result" : "mean",
         hoverinfo: "skip",
       },
       {
@@ -80,20 +108,20 @@ export function RepetitionPlot({ result }: { result: Result }) {
         y: reps.value,
         marker: { color: "#1f5fa8", size: 7 },
         name: "repetition",
-        hovertemplate: "repetition %{x}: %{y:.2f} nT/A<extra></extra>",
+        hovertemplate: `repetition %{x}: %{y:.4~g} ${unit}<extra></extra>`,
       },
       {
         type: "scatter",
         mode: "markers",
         x: reps.excludedIndex,
-        y: reps.excludedIndex.map((i) => rawValues[i] ?? result.value),
+        y: reps.excludedIndex.map((i) => rawValues[i] ?? centre),
         text: reps.excludedReason,
         marker: { color: "#b00020", size: 9, symbol: "x" },
         name: "excluded",
         hovertemplate: "repetition %{x} excluded: %{text}<extra></extra>",
       },
     ];
-  }, [reps, rawValues, result, last]);
+  }, [reps, rawValues, result, last, series.main, unit]);
 
   const layout = useMemo<PlotLayout>(
     () => ({
@@ -106,19 +134,32 @@ export function RepetitionPlot({ result }: { result: Result }) {
         dtick: rawValues.length > 30 ? undefined : 1,
         zeroline: false,
       },
-      yaxis: { title: { text: "Coil constant (nT/A)" }, tickformat: ".2f", exponentformat: "none" },
+      yaxis: {
+        title: { text: unit ? `${what} (${unit})` : what },
+        tickformat: series.main && unit === "nT/A" ? ".2f" : undefined,
+        exponentformat: "none",
+      },
     }),
-    [rawValues.length],
+    [rawValues.length, unit, what, series.main],
   );
 
   return (
     <figure className="figure" aria-labelledby={headingId}>
-      <h3 id={headingId}>Per-repetition coil constant</h3>
-      <Plot data={data} layout={layout} height={340} label="Coil constant of each repetition in nT/A" />
+      <h3 id={headingId}>Per-repetition {series.quantity}</h3>
+      <Plot
+        data={data}
+        layout={layout}
+        height={340}
+        label={`${what} of each repetition${unit ? ` in ${unit}` : ""}`}
+      />
       <figcaption>
         {reps.value.length} repetitions used
-        {reps.excludedIndex.length > 0 && <>, {reps.excludedIndex.length} excluded</>}; the band is
-        the mean ± U (k={result.coverage_factor}).
+        {reps.excludedIndex.length > 0 && <>, {reps.excludedIndex.length} excluded</>};{" "}
+        {series.main ? (
+          <>the band is the result ± U (k={result.coverage_factor}).</>
+        ) : (
+          <>the dashed line is their mean.</>
+        )}
       </figcaption>
     </figure>
   );

@@ -4,6 +4,7 @@ import { Link } from "react-router-dom";
 
 import { formatPlain, formatResultShort, formatUtc } from "../format/quantity";
 import { ErrorMessage, Loading } from "../layout/ErrorMessage";
+import { procedureName } from "./procedures";
 import { runListQuery } from "./queries";
 import { StateBadge } from "./StateBadge";
 
@@ -16,6 +17,10 @@ export function RunListPage() {
   return (
     <>
       <h1>Runs</h1>
+      <p>
+        <Link to="/runs/import">Import a time record</Link>{" "}
+        <span className="muted">(CSV or IAGA-2002, recorded elsewhere)</span>
+      </p>
       {runs.isPending && <Loading what="runs" />}
       <ErrorMessage error={runs.error} title="Could not load the runs" />
       {runs.data && runs.data.items.length === 0 && (
@@ -29,13 +34,14 @@ export function RunListPage() {
             <tr>
               <th scope="col">Run</th>
               <th scope="col">State</th>
+              <th scope="col">Procedure</th>
               <th scope="col">Axis</th>
               <th scope="col" className="num">
                 Current (A)
               </th>
               <th scope="col">Operator</th>
               <th scope="col">Created (UTC)</th>
-              <th scope="col">Coil constant</th>
+              <th scope="col">Result</th>
             </tr>
           </thead>
           <tbody>
@@ -47,12 +53,9 @@ export function RunListPage() {
                 <td>
                   <StateBadge state={run.state} />
                 </td>
+                <td>{procedureName[run.procedure]}</td>
                 <td>{run.axes.join(", ")}</td>
-                <td className="num">
-                  {typeof run.parameters["current_a"] === "number"
-                    ? `±${formatPlain(run.parameters["current_a"], 4)}`
-                    : "—"}
-                </td>
+                <td className="num">{currentsOf(run.parameters["current_a"])}</td>
                 <td>{run.operator_email}</td>
                 <td className="nowrap">{formatUtc(run.created_at)}</td>
                 <td>{run.result ? formatResultShort(run.result) : run.error ? `${run.state}: ${run.error}` : "—"}</td>
@@ -86,4 +89,11 @@ export function RunListPage() {
       )}
     </>
   );
+}
+
+/** "±0.95" for one axis, "±0.5, ±0.5" for two magnitudes, "—" otherwise. */
+function currentsOf(current: unknown): string {
+  const values = Array.isArray(current) ? current : [current];
+  if (values.length === 0 || !values.every((v) => typeof v === "number")) return "—";
+  return values.map((v) => `±${formatPlain(v as number, 4)}`).join(", ");
 }

@@ -1,5 +1,5 @@
 import { useMutation, useQuery, useQueryClient } from "@tanstack/react-query";
-import { useEffect, useRef } from "react";
+import { Fragment, useEffect, useRef } from "react";
 import { Link, useParams } from "react-router-dom";
 
 import type { Schemas } from "../api/client";
@@ -17,7 +17,9 @@ import {
   runQuery,
   runSamplesQuery,
 } from "./queries";
-import { RepetitionPlot } from "./RepetitionPlot";
+import { parameterFacts, solvedQuantity } from "./procedures";
+import { RepetitionPlots } from "./RepetitionPlot";
+import { ResultDetailsTable } from "./ResultDetailsTable";
 import { canIssueCertificate, isBroken, isSettled } from "./states";
 import { StateBadge } from "./StateBadge";
 import { TimeRecordPlot } from "./TimeRecordPlot";
@@ -31,7 +33,6 @@ const WAITING: Partial<Record<Run["state"], string>> = {
   running: "Acquiring: the coil currents are being switched and the field recorded.",
   paused: "Paused by the operator: the coils are de-energised. Resume records the interrupted repetition again.",
   acquired: "Acquisition finished; waiting for a solver…",
-  solving: "Solving for the coil constant…",
 };
 
 export function RunPage() {
@@ -39,8 +40,9 @@ export function RunPage() {
   const queryClient = useQueryClient();
   const run = useQuery(runQuery(id));
   const live = run.data !== undefined && !isSettled(run.data.state);
-  const samples = useQuery({ ...runSamplesQuery(queryClient, id), enabled: run.data !== undefined });
-  const stream = useRunLive(id, live, samples.isSuccess);
+  const axes = run.data?.axes ?? [];
+  const samples = useQuery({ ...runSamplesQuery(queryClient, id, axes), enabled: run.data !== undefined });
+  const stream = useRunLive(id, live, samples.isSuccess, axes);
   const pastEvents = useQuery({ ...runEventsQuery(id), enabled: run.data !== undefined && !live });
   const events = live ? stream.events : (pastEvents.data ?? []);
 
@@ -79,7 +81,7 @@ export function RunPage() {
         <h2 id="status-heading">Status</h2>
         <p role="status">
           State: <StateBadge state={data.state} />{" "}
-          {WAITING[data.state] && <span className="muted">{WAITING[data.state]}</span>}
+          {waitingText(data) && <span className="muted">{waitingText(data)}</span>}
         </p>
         <ProgressBar value={data.progress} label="Run progress" />
         {live && stream.live && <LiveStep live={stream.live} />}
@@ -100,7 +102,8 @@ export function RunPage() {
           <h2 id="result-heading">Result</h2>
           <p className="result">{formatResult(data.result)}</p>
           <ResultNotes result={data.result} />
-          <RepetitionPlot result={data.result} />
+          <ResultDetailsTable result={data.result} />
+          <RepetitionPlots result={data.result} />
         </section>
       )}
 
@@ -109,20 +112,20 @@ export function RunPage() {
   );
 }
 
+/** What the state means while the run is on its way; "Solving for the coil constant…". */
+function waitingText(run: Run): string | undefined {
+  return run.state === "solving" ? `Solving for ${solvedQuantity[run.procedure]}…` : WAITING[run.state];
+}
+
 function RunFacts({ run }: { run: Run }) {
-  const p = run.parameters;
-  const num = (key: string, unit: string, prefix = "") =>
-    typeof p[key] === "number" ? `${prefix}${formatPlain(p[key], 4)} ${unit}` : "—";
   return (
     <dl className="facts">
-      <dt>Current</dt>
-      <dd>{num("current_a", "A", "±")}</dd>
-      <dt>Repetitions</dt>
-      <dd>{typeof p["repetitions"] === "number" ? p["repetitions"] : "—"}</dd>
-      <dt>Dwell per step</dt>
-      <dd>{num("dwell_s", "s")}</dd>
-      <dt>Dead band</dt>
-      <dd>{num("dead_band_s", "s")}</dd>
+      {parameterFacts(run.procedure, run.parameters).map(([label, value]) => (
+        <Fragment key={label}>
+          <dt>{label}</dt>
+          <dd>{value}</dd>
+        </Fragment>
+      ))}
       <dt>Station</dt>
       <dd>{run.station}</dd>
       <dt>Operator</dt>

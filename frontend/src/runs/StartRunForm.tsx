@@ -1,39 +1,51 @@
 /**
- * Start a coil-constant run (thesis Table 8: zero, +I, −I, repeated). The server validates
- * (axis maximum current, magnetometer range) and its 422 message is shown as it is.
+ * Start a run on a coil system: a coil constant (thesis Table 8: zero, +I, −I, repeated), the
+ * orthogonality of two axes (Tables 15–17), a magnetometer calibration (Table 24) or an
+ * ambient survey. The server drafts and validates the sequence (axis maximum current,
+ * magnetometer range, power); its 422 message is shown as it is, and next to the field it
+ * names when it names one.
  */
 import { useMutation, useQueryClient } from "@tanstack/react-query";
 import { type FormEvent, useState } from "react";
 import { useNavigate } from "react-router-dom";
 
 import type { Schemas } from "../api/client";
+import { type FieldMessages, fieldMessages, messageFor } from "../api/errors";
 import { formatDuration, formatPlain } from "../format/quantity";
 import { ErrorMessage } from "../layout/ErrorMessage";
+import { FieldError, invalidProps, NumberField } from "../layout/FormFields";
+import {
+  buildRunBody,
+  formSequenceLength,
+  initialValues,
+  INTERLOCK_DEFAULTS,
+  type InterlockText,
+  magnetometerCurrents,
+  peakCoilFieldNt,
+  type Procedure,
+  PROCEDURE_TAGS,
+  procedureName,
+  PROCEDURES,
+  procedureSummary,
+  type RunFormValues,
+  startingCombinations,
+  toNumber,
+  withProcedure,
+} from "./procedures";
 import { runKeys, startRunMutation } from "./queries";
 
 type CoilSystem = Schemas["CoilSystemRead"];
+type Axis = Schemas["CoilAxisRead"];
 
-const DEFAULTS = { repetitions: "20", dwell_s: "20", dead_band_s: "3", drift_limit_nt: "20" };
-
-/** Number of steps and recorded time of a sequence (a closing zero step ends it). */
-export function sequenceLength(repetitions: number, dwell_s: number): { steps: number; seconds: number } {
-  const steps = 3 * repetitions + 1;
-  return { steps, seconds: steps * dwell_s };
-}
-
-/** The form's text as a number; blank or unreadable becomes NaN (sent as null: the server says why). */
-const toNumber = (text: string): number => (text.trim() === "" ? Number.NaN : Number(text));
+/** The combination list's bounds (OrthogonalityRunCreate.combinations_a). */
+const MIN_COMBINATIONS = 3;
+const MAX_COMBINATIONS = 20;
 
 export function StartRunForm({ coilSystem }: { coilSystem: CoilSystem }) {
   const navigate = useNavigate();
   const queryClient = useQueryClient();
-  const [axisName, setAxisName] = useState(coilSystem.axes[0]?.name ?? "");
-  const [current, setCurrent] = useState("");
-  const [repetitions, setRepetitions] = useState(DEFAULTS.repetitions);
-  const [dwell, setDwell] = useState(DEFAULTS.dwell_s);
-  const [deadBand, setDeadBand] = useState(DEFAULTS.dead_band_s);
-  const [driftLimit, setDriftLimit] = useState(DEFAULTS.drift_limit_nt);
-  const axis = coilSystem.axes.find((a) => a.name === axisName);
+  const [values, setValues] = useState<RunFormValues>(() => initialValues(coilSystem.axes));
+  const set = (patch: Partial<RunFormValues>) => setValues((old) => ({ ...old, ...patch }));
 
   const start = useMutation({
     ...startRunMutation(),
@@ -43,94 +55,101 @@ export function StartRunForm({ coilSystem }: { coilSystem: CoilSystem }) {
       navigate(`/runs/${run.id}`);
     },
   });
+  const messages = fieldMessages(start.error, PROCEDURE_TAGS);
+
+  function chooseProcedure(procedure: Procedure) {
+    start.reset(); // the last message was about the other procedure's fields
+    setValues((old) => withProcedure(old, procedure));
+  }
 
   function submit(event: FormEvent<HTMLFormElement>) {
     event.preventDefault();
-    start.mutate({
-      procedure: "coil_constant",
-      coil_system_id: coilSystem.id,
-      axis: axisName,
-      current_a: toNumber(current),
-      repetitions: toNumber(repetitions),
-      dwell_s: toNumber(dwell),
-      dead_band_s: toNumber(deadBand),
-      // blank: keep every repetition whatever the ambient does
-      drift_limit_nt: driftLimit.trim() === "" ? null : toNumber(driftLimit),
-    });
+    start.mutate(buildRunBody(values, coilSystem.id));
   }
 
-  const plan = sequenceLength(toNumber(repetitions), toNumber(dwell));
-  const expectedField =
-    axis && Number.isFinite(toNumber(current)) ? axis.approx_constant_nt_per_a * toNumber(current) : null;
+  const plan = formSequenceLength(values);
+  const survey = values.procedure === "ambient_survey";
 
   return (
     <section aria-labelledby="start-run-heading" className="card">
-      <h2 id="start-run-heading">Start a coil-constant run</h2>
-      <p className="muted">
-        Each repetition records a zero, a +I and a −I step; a closing zero step ends the sequence.
-      </p>
+      <h2 id="start-run-heading">Start a run</h2>
       {/* noValidate: the server's checks and messages are the ones that count */}
       <form onSubmit={submit} noValidate className="form grid">
-        <label htmlFor="run-axis">Axis</label>
-        <select id="run-axis" value={axisName} onChange={(e) => setAxisName(e.target.value)}>
-          {coilSystem.axes.map((a) => (
-            <option key={a.id} value={a.name}>
-              {a.name} ({a.orientation})
-            </option>
-          ))}
-        </select>
-
-        <label htmlFor="run-current">Current (A)</label>
+        <label htmlFor="run-procedure">Procedure</label>
         <div>
-          <input
-            id="run-current"
-            type="number"
-            inputMode="decimal"
-            step="any"
-            min={0}
-            value={current}
-            onChange={(e) => setCurrent(e.target.value)}
-            aria-describedby="run-current-hint"
-          />
-          <span className="unit" aria-hidden="true">A</span>
-          <p id="run-current-hint" className="hint">
-            {axis ? (
-              <>
-                Maximum current of axis {axis.name}: {formatPlain(axis.max_current_a, 4)} A
-                {expectedField !== null && expectedField > 0 && (
-                  <> · coil field about {Math.round(expectedField)} nT</>
-                )}
-              </>
-            ) : (
-              "Choose an axis."
-            )}
+          <select
+            id="run-procedure"
+            className="wide"
+            value={values.procedure}
+            onChange={(e) => chooseProcedure(e.target.value as Procedure)}
+            aria-describedby="run-procedure-hint"
+          >
+            {PROCEDURES.map((p) => (
+              <option key={p} value={p}>
+                {procedureName[p]}
+              </option>
+            ))}
+          </select>
+          <p id="run-procedure-hint" className="hint">
+            {procedureSummary[values.procedure]}
           </p>
         </div>
 
-        <label htmlFor="run-repetitions">Repetitions</label>
+        {values.procedure === "coil_constant" && (
+          <CoilConstantFields values={values} set={set} axes={coilSystem.axes} messages={messages} />
+        )}
+        {values.procedure === "orthogonality" && (
+          <OrthogonalityFields values={values} set={set} axes={coilSystem.axes} messages={messages} />
+        )}
+        {values.procedure === "magnetometer" && (
+          <MagnetometerFields values={values} set={set} axes={coilSystem.axes} messages={messages} />
+        )}
+
+        <label htmlFor="run-repetitions">{survey ? "Number of windows" : "Repetitions"}</label>
         <div>
           <input
             id="run-repetitions"
             type="number"
             inputMode="numeric"
             step={1}
-            min={2}
-            value={repetitions}
-            onChange={(e) => setRepetitions(e.target.value)}
+            min={survey ? 1 : 2}
+            value={values.repetitions}
+            onChange={(e) => set({ repetitions: e.target.value })}
+            {...invalidProps("run-repetitions", messageFor(messages, "repetitions"))}
           />
+          <FieldError id="run-repetitions" message={messageFor(messages, "repetitions")} />
         </div>
 
-        <NumberField id="run-dwell" label="Dwell per step (s)" unit="s" value={dwell}
-                     onChange={setDwell} />
-        <NumberField id="run-dead-band" label="Dead band after each switch (s)" unit="s"
-                     value={deadBand} onChange={setDeadBand} />
-        <NumberField id="run-drift-limit" label="Ambient drift limit (nT)" unit="nT"
-                     value={driftLimit} onChange={setDriftLimit}
-                     hint="A repetition whose ambient field varies by more than this is excluded, with the reason shown. Leave blank to keep every repetition." />
+        <NumberField
+          id="run-dwell"
+          label={survey ? "Window length (s)" : "Dwell per step (s)"}
+          unit="s"
+          value={values.dwell}
+          onChange={(dwell) => set({ dwell })}
+          error={messageFor(messages, "dwell_s")}
+          hint={survey ? "Each window's peak-to-peak is one noise value; 60 s to 1 h." : undefined}
+        />
+        {!survey && (
+          <NumberField id="run-dead-band" label="Dead band after each switch (s)" unit="s"
+                       value={values.deadBand} onChange={(deadBand) => set({ deadBand })}
+                       error={messageFor(messages, "dead_band_s")} />
+        )}
+        {values.procedure === "coil_constant" && (
+          <NumberField id="run-drift-limit" label="Ambient drift limit (nT)" unit="nT"
+                       value={values.driftLimit} onChange={(driftLimit) => set({ driftLimit })}
+                       error={messageFor(messages, "drift_limit_nt")}
+                       hint="A repetition whose ambient field varies by more than this is excluded, with the reason shown. Leave blank to keep every repetition." />
+        )}
 
-        <p className="hint span">
+        <InterlockFields
+          text={values.interlocks}
+          onChange={(interlocks) => set({ interlocks })}
+          messages={messages}
+        />
+
+        <p className="hint span" aria-live="polite">
           {Number.isFinite(plan.seconds) && plan.seconds > 0
-            ? `${plan.steps} steps, ${formatDuration(plan.seconds)} of recording at real-time speed.`
+            ? `${plan.steps} ${survey ? "windows" : "steps"}, ${formatDuration(plan.seconds)} of recording at real-time speed.`
             : "\u00a0"}
         </p>
         <div className="span">
@@ -144,32 +163,277 @@ export function StartRunForm({ coilSystem }: { coilSystem: CoilSystem }) {
   );
 }
 
-/** A labelled decimal input with its unit and an optional hint (two cells of the form grid). */
-function NumberField(props: {
-  id: string;
-  label: string;
-  unit: string;
-  value: string;
-  onChange: (value: string) => void;
-  hint?: string;
-}) {
-  const hintId = `${props.id}-hint`;
+interface FieldsProps {
+  values: RunFormValues;
+  set: (patch: Partial<RunFormValues>) => void;
+  axes: readonly Axis[];
+  messages: FieldMessages;
+}
+
+/** Today's coil-constant fields: axis and current (its maximum and expected field as a hint). */
+function CoilConstantFields({ values, set, axes, messages }: FieldsProps) {
+  const axis = axes.find((a) => a.name === values.axis);
+  const current = toNumber(values.current);
+  const expectedField = axis && Number.isFinite(current) ? axis.approx_constant_nt_per_a * current : null;
+  const currentError = messageFor(messages, "current_a");
   return (
     <>
-      <label htmlFor={props.id}>{props.label}</label>
+      <label htmlFor="run-axis">Axis</label>
+      <div>
+        <select id="run-axis" value={values.axis} onChange={(e) => set({ axis: e.target.value })}
+                {...invalidProps("run-axis", messageFor(messages, "axis"))}>
+          <AxisOptions axes={axes} />
+        </select>
+        <FieldError id="run-axis" message={messageFor(messages, "axis")} />
+      </div>
+
+      <label htmlFor="run-current">Current (A)</label>
       <div>
         <input
-          id={props.id}
+          id="run-current"
           type="number"
           inputMode="decimal"
           step="any"
-          value={props.value}
-          onChange={(e) => props.onChange(e.target.value)}
-          aria-describedby={props.hint ? hintId : undefined}
+          min={0}
+          value={values.current}
+          onChange={(e) => set({ current: e.target.value })}
+          aria-describedby={currentError ? "run-current-hint run-current-error" : "run-current-hint"}
+          aria-invalid={currentError ? true : undefined}
         />
-        <span className="unit" aria-hidden="true">{props.unit}</span>
-        {props.hint && <p id={hintId} className="hint">{props.hint}</p>}
+        <span className="unit" aria-hidden="true">A</span>
+        <p id="run-current-hint" className="hint">
+          {axis ? (
+            <>
+              Maximum current of axis {axis.name}: {formatPlain(axis.max_current_a, 4)} A
+              {expectedField !== null && expectedField > 0 && (
+                <> · coil field about {Math.round(expectedField)} nT</>
+              )}
+            </>
+          ) : (
+            "Choose an axis."
+          )}
+        </p>
+        <FieldError id="run-current" message={currentError} />
       </div>
+    </>
+  );
+}
+
+/** Two axes, and two current magnitudes (four polarities) or a list of combinations. */
+function OrthogonalityFields({ values, set, axes, messages }: FieldsProps) {
+  const [nameA, nameB] = values.axes;
+  const [axisA, axisB] = values.axes.map((name) => axes.find((a) => a.name === name));
+  const setAxis = (index: 0 | 1, name: string) =>
+    set({ axes: index === 0 ? [name, nameB] : [nameA, name] });
+  const setCurrent = (index: 0 | 1, text: string) =>
+    set({ currents: index === 0 ? [text, values.currents[1]] : [values.currents[0], text] });
+  const chooseMode = (mode: RunFormValues["currentsMode"]) =>
+    set({
+      currentsMode: mode,
+      combinations:
+        mode === "combinations" && values.combinations.length === 0
+          ? startingCombinations(values.currents)
+          : values.combinations,
+    });
+  const peak = peakCoilFieldNt(values, axes);
+  const axesError = messageFor(messages, "axes");
+  const limits = [axisA, axisB]
+    .filter((a): a is Axis => a !== undefined)
+    .map((a) => `${a.name} ${formatPlain(a.max_current_a, 4)} A`)
+    .join(", ");
+
+  return (
+    <>
+      <label htmlFor="run-axis-a">First axis</label>
+      <div>
+        <select id="run-axis-a" value={nameA} onChange={(e) => setAxis(0, e.target.value)}
+                {...invalidProps("run-axes", axesError)}>
+          <AxisOptions axes={axes} />
+        </select>
+      </div>
+      <label htmlFor="run-axis-b">Second axis</label>
+      <div>
+        <select id="run-axis-b" value={nameB} onChange={(e) => setAxis(1, e.target.value)}
+                {...invalidProps("run-axes", axesError)}>
+          <AxisOptions axes={axes} />
+        </select>
+        <FieldError id="run-axes" message={axesError} />
+      </div>
+
+      <span className="label" id="run-currents-mode-label">Currents</span>
+      <div role="radiogroup" aria-labelledby="run-currents-mode-label" className="choices">
+        <label>
+          <input type="radio" name="run-currents-mode" checked={values.currentsMode === "polarities"}
+                 onChange={() => chooseMode("polarities")} />{" "}
+          Two magnitudes, all four polarities
+        </label>
+        <label>
+          <input type="radio" name="run-currents-mode" checked={values.currentsMode === "combinations"}
+                 onChange={() => chooseMode("combinations")} />{" "}
+          A list of combinations
+        </label>
+      </div>
+
+      {values.currentsMode === "polarities" ? (
+        <>
+          <NumberField id="run-current-a" label={`Current on ${nameA} (A)`} unit="A" min={0}
+                       value={values.currents[0]} onChange={(text) => setCurrent(0, text)}
+                       error={messageFor(messages, "current_a.0")} />
+          <NumberField id="run-current-b" label={`Current on ${nameB} (A)`} unit="A" min={0}
+                       value={values.currents[1]} onChange={(text) => setCurrent(1, text)}
+                       error={[messages["current_a"], messageFor(messages, "current_a.1")]
+                         .filter(Boolean).join("; ") || undefined} />
+        </>
+      ) : (
+        <CombinationTable values={values} set={set} messages={messages} />
+      )}
+
+      <p className="hint span">
+        {limits && <>Maximum current: {limits}</>}
+        {peak !== null && peak > 0 && <> · coil field up to about {Math.round(peak)} nT</>}
+      </p>
+    </>
+  );
+}
+
+/** The (I_a, I_b) combinations, one row each, 3 to 20 rows. */
+function CombinationTable({ values, set, messages }: Omit<FieldsProps, "axes">) {
+  const [nameA, nameB] = values.axes;
+  const rows = values.combinations;
+  const setCell = (row: number, column: 0 | 1, text: string) =>
+    set({
+      combinations: rows.map((pair, i) =>
+        i !== row ? pair : column === 0 ? [text, pair[1]] : [pair[0], text],
+      ),
+    });
+  const listError = messages["combinations_a"];
+  return (
+    <div className="span">
+      <table className="combinations" aria-describedby={listError ? "run-combinations-error" : undefined}>
+        <caption>Current combinations (A), stepped through in this order in every repetition</caption>
+        <thead>
+          <tr>
+            <th scope="col">Step</th>
+            <th scope="col">Current on {nameA} (A)</th>
+            <th scope="col">Current on {nameB} (A)</th>
+            <th scope="col"><span className="visually-hidden">Remove</span></th>
+          </tr>
+        </thead>
+        <tbody>
+          {rows.map(([a, b], i) => {
+            const rowError = messageFor(messages, `combinations_a.${i}`);
+            return (
+              <tr key={i}>
+                <th scope="row">{i + 1}</th>
+                {([a, b] as const).map((text, column) => (
+                  <td key={column}>
+                    <input
+                      type="number"
+                      inputMode="decimal"
+                      step="any"
+                      value={text}
+                      aria-label={`Combination ${i + 1}, current on ${column === 0 ? nameA : nameB} (A)`}
+                      aria-invalid={rowError ? true : undefined}
+                      onChange={(e) => setCell(i, column as 0 | 1, e.target.value)}
+                    />
+                  </td>
+                ))}
+                <td>
+                  <button type="button" className="secondary small"
+                          aria-label={`Remove combination ${i + 1}`}
+                          disabled={rows.length <= MIN_COMBINATIONS}
+                          onClick={() => set({ combinations: rows.filter((_, j) => j !== i) })}>
+                    Remove
+                  </button>
+                  {rowError && <p className="field-error">{rowError}</p>}
+                </td>
+              </tr>
+            );
+          })}
+        </tbody>
+      </table>
+      <button type="button" className="secondary" disabled={rows.length >= MAX_COMBINATIONS}
+              onClick={() => set({ combinations: [...rows, ["", ""]] })}>
+        Add a combination
+      </button>
+      <FieldError id="run-combinations" message={listError} />
+    </div>
+  );
+}
+
+/** The field per axis; the currents it takes on X, Y and Z as a hint. */
+function MagnetometerFields({ values, set, axes, messages }: FieldsProps) {
+  const currents = magnetometerCurrents(toNumber(values.fieldUt), axes);
+  return (
+    <NumberField
+      id="run-field"
+      label="Field per axis (µT)"
+      unit="µT"
+      min={0}
+      value={values.fieldUt}
+      onChange={(fieldUt) => set({ fieldUt })}
+      error={messageFor(messages, "field_ut")}
+      hint={
+        currents
+          ? `Currents about ${currents.map((c) => `±${formatPlain(c.current_a, 4)} A on ${c.axis}`).join(", ")}.`
+          : "The sequence needs axes X, Y and Z."
+      }
+    />
+  );
+}
+
+const INTERLOCK_FIELDS: { key: keyof InterlockText; label: string; unit: string; hint: string }[] = [
+  { key: "min_quality", label: "Lowest magnetometer quality", unit: "",
+    hint: "A reading of lower quality holds the step and repeats it (0–99)." },
+  { key: "disturbance_nt", label: "Ambient disturbance limit (nT)", unit: "nT",
+    hint: "A larger spread of a step's readings after its dead band holds the step and repeats it." },
+  { key: "current_tolerance", label: "Coil current tolerance (fraction)", unit: "",
+    hint: "Allowed |measured − commanded| as a fraction of the commanded current (plus 1 mA); beyond it the run stops." },
+  { key: "max_repeats", label: "Repeats of one step before failing", unit: "",
+    hint: "How often one step may be repeated before the run fails." },
+  { key: "hold_s", label: "Hold before repeating a step (s)", unit: "s",
+    hint: "Station seconds to wait before a step is repeated." },
+];
+
+/** The interlock settings, collapsed: the server's defaults suit most runs. */
+function InterlockFields(props: {
+  text: InterlockText;
+  onChange: (text: InterlockText) => void;
+  messages: FieldMessages;
+}) {
+  const changed = (Object.keys(INTERLOCK_DEFAULTS) as (keyof InterlockText)[]).some(
+    (key) => props.text[key].trim() !== INTERLOCK_DEFAULTS[key],
+  );
+  const anyError = messageFor(props.messages, "interlocks") !== undefined;
+  return (
+    <details className="span advanced" open={anyError || undefined}>
+      <summary>Advanced: interlocks{changed && " (changed)"}</summary>
+      <div className="form grid">
+        {INTERLOCK_FIELDS.map((f) => (
+          <NumberField
+            key={f.key}
+            id={`run-interlock-${f.key}`}
+            label={f.label}
+            unit={f.unit}
+            value={props.text[f.key]}
+            onChange={(value) => props.onChange({ ...props.text, [f.key]: value })}
+            error={messageFor(props.messages, `interlocks.${f.key}`)}
+            hint={f.hint}
+          />
+        ))}
+      </div>
+    </details>
+  );
+}
+
+function AxisOptions({ axes }: { axes: readonly Axis[] }) {
+  return (
+    <>
+      {axes.map((a) => (
+        <option key={a.id} value={a.name}>
+          {a.name} ({a.orientation})
+        </option>
+      ))}
     </>
   );
 }

@@ -1,18 +1,30 @@
-/** The live time record of a run (thesis Fig. 16): total field and coil current vs UTC time. */
+/**
+ * The live time record of a run (thesis Fig. 16): total field and coil current vs UTC time.
+ * A run on several axes records one current per axis (`current_X_a`, …): each is its own trace.
+ */
 import { useId, useMemo } from "react";
 
 import { formatQuantity, formatUtc } from "../format/quantity";
 import { Plot, type PlotData, type PlotLayout } from "../plot/Plot";
-import { CURRENT_CHANNEL, FIELD_CHANNEL, latest, type TimeRecord } from "./timeRecord";
+import { currentAxisOf, currentChannelsOf, FIELD_CHANNEL, latest, type TimeRecord } from "./timeRecord";
 
 const FIELD_COLOUR = "#1f5fa8";
 const CURRENT_COLOUR = "#b5471b";
+/** One colour per axis current, distinguishable from the field's blue. */
+const AXIS_COLOURS: Record<string, string> = { X: "#b5471b", Y: "#2e7d32", Z: "#7b3fa0" };
+const OTHER_COLOURS = ["#8d6e00", "#00838f", "#ad1457"];
 
-function layoutFor(runId: number): PlotLayout {
+function currentColour(axis: string, index: number): string {
+  if (axis === "") return CURRENT_COLOUR;
+  return AXIS_COLOURS[axis] ?? OTHER_COLOURS[index % OTHER_COLOURS.length]!;
+}
+
+function layoutFor(runId: number, legend: boolean): PlotLayout {
   return {
     uirevision: runId, // keep the user's zoom while points arrive
-    margin: { l: 80, r: 24, t: 16, b: 56 },
-    showlegend: false,
+    margin: { l: 80, r: 24, t: 16, b: legend ? 80 : 56 },
+    showlegend: legend,
+    legend: { orientation: "h", y: -0.18 },
     hovermode: "x unified",
     xaxis: { type: "date", anchor: "y2", title: { text: "Time (UTC)" }, tickformat: "%H:%M:%S" },
     yaxis: {
@@ -32,14 +44,34 @@ function layoutFor(runId: number): PlotLayout {
   };
 }
 
+/** "I" for the single-axis current, "I_X" for axis X's. */
+const symbolOf = (axis: string) => (axis === "" ? "I" : `I_${axis}`);
+
 export function TimeRecordPlot({ runId, record }: { runId: number; record: TimeRecord }) {
   const headingId = useId();
-  const layout = useMemo(() => layoutFor(runId), [runId]);
   const field = record.channels[FIELD_CHANNEL];
-  const current = record.channels[CURRENT_CHANNEL];
+  const currentNames = currentChannelsOf(record);
+  const currentKey = currentNames.join(",");
+  const several = currentNames.length > 1;
+  const layout = useMemo(() => layoutFor(runId, several), [runId, several]);
 
-  const data = useMemo<PlotData[]>(
-    () => [
+  const data = useMemo<PlotData[]>(() => {
+    const currents = currentKey.split(",").map((channel, index): PlotData => {
+      const axis = currentAxisOf(channel) ?? "";
+      const series = record.channels[channel];
+      return {
+        type: "scatter",
+        mode: "lines",
+        name: axis === "" ? "Current" : `Current ${axis}`,
+        x: series?.time_ms ?? [],
+        y: series?.value ?? [],
+        xaxis: "x",
+        yaxis: "y2",
+        line: { color: currentColour(axis, index), width: 1, shape: "hv" },
+        hovertemplate: `%{y:.4f} A<extra>${symbolOf(axis)}</extra>`,
+      };
+    });
+    return [
       {
         type: "scatter",
         mode: "lines",
@@ -51,25 +83,18 @@ export function TimeRecordPlot({ runId, record }: { runId: number; record: TimeR
         line: { color: FIELD_COLOUR, width: 1 },
         hovertemplate: "%{y:.1f} nT<extra>F</extra>",
       },
-      {
-        type: "scatter",
-        mode: "lines",
-        name: "Current",
-        x: current?.time_ms ?? [],
-        y: current?.value ?? [],
-        xaxis: "x",
-        yaxis: "y2",
-        line: { color: CURRENT_COLOUR, width: 1, shape: "hv" },
-        hovertemplate: "%{y:.4f} A<extra>I</extra>",
-      },
-    ],
-    [field, current],
-  );
+      ...currents,
+    ];
+    // appendSamples gives a new channels object whenever samples arrive
+  }, [record.channels, field, currentKey]);
 
   const lastField = latest(record, FIELD_CHANNEL);
-  const lastCurrent = latest(record, CURRENT_CHANNEL);
+  const lastCurrents = currentNames
+    .map((channel) => ({ axis: currentAxisOf(channel) ?? "", last: latest(record, channel) }))
+    .filter((c) => c.last !== null);
   const nField = field?.value.length ?? 0;
-  const nCurrent = current?.value.length ?? 0;
+  const nCurrent = currentNames.reduce((n, name) => n + (record.channels[name]?.value.length ?? 0), 0);
+  const axes = currentNames.map((name) => currentAxisOf(name)).filter((axis) => axis);
 
   return (
     <figure className="figure" aria-labelledby={headingId}>
@@ -82,13 +107,18 @@ export function TimeRecordPlot({ runId, record }: { runId: number; record: TimeR
       <figcaption>
         <span>
           {nField} field readings, {nCurrent} current readings
+          {axes.length > 0 && <> (axes {axes.join(", ")})</>}
         </span>
         {lastField && (
           <>
             {" "}
             · latest: F = {formatQuantity(lastField.value, "nT", 1)}
-            {lastCurrent && <>, I = {formatQuantity(lastCurrent.value, "A", 4)}</>} at{" "}
-            {formatUtc(new Date(lastField.time_ms).toISOString())}
+            {lastCurrents.map(({ axis, last }) => (
+              <span key={axis}>
+                , {symbolOf(axis)} = {formatQuantity(last!.value, "A", 4)}
+              </span>
+            ))}{" "}
+            at {formatUtc(new Date(lastField.time_ms).toISOString())}
           </>
         )}
       </figcaption>

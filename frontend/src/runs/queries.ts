@@ -3,12 +3,10 @@ import { mutationOptions, queryOptions, type QueryClient } from "@tanstack/react
 import { api, type Schemas } from "../api/client";
 import { unwrap } from "../api/errors";
 import { isSettled } from "./states";
-import { appendSamples, emptyTimeRecord, type TimeRecord } from "./timeRecord";
+import { appendSamples, emptyTimeRecord, plottedChannels, type TimeRecord } from "./timeRecord";
 
 export const POLL_MS = 1000;
 export const SAMPLE_PAGE = 5000;
-
-const PLOTTED_CHANNELS = ["field_nt", "current_a"];
 
 export const runKeys = {
   all: ["runs"] as const,
@@ -51,12 +49,14 @@ export const runEventsQuery = (id: number) =>
 /**
  * A run's time record, fetched incrementally: each fetch asks only for the samples after
  * the ones already held (after_id) and appends them, draining the backlog page by page.
- * While the run is going, the live stream appends what follows.
+ * While the run is going, the live stream appends what follows. `axes`: the run's axes, whose
+ * per-axis currents (`current_X_a`) are plotted besides the field and `current_a`.
  */
-export const runSamplesQuery = (queryClient: QueryClient, id: number) =>
+export const runSamplesQuery = (queryClient: QueryClient, id: number, axes: readonly string[] = []) =>
   queryOptions({
     queryKey: runKeys.samples(id),
     queryFn: async ({ signal }): Promise<TimeRecord> => {
+      const channel = plottedChannels(axes);
       let record = queryClient.getQueryData<TimeRecord>(runKeys.samples(id)) ?? emptyTimeRecord;
       for (;;) {
         const page = unwrap(
@@ -64,7 +64,7 @@ export const runSamplesQuery = (queryClient: QueryClient, id: number) =>
             params: {
               path: { run_id: id },
               // the plotted channels only (quality readings are a third of the record)
-              query: { after_id: record.nextAfterId, limit: SAMPLE_PAGE, channel: PLOTTED_CHANNELS },
+              query: { after_id: record.nextAfterId, limit: SAMPLE_PAGE, channel },
             },
             signal,
           }),
@@ -79,11 +79,29 @@ export const runSamplesQuery = (queryClient: QueryClient, id: number) =>
   });
 
 export type CoilConstantRunCreate = Schemas["CoilConstantRunCreate"];
+/** The body of POST /api/v1/runs: one schema per procedure, chosen by `procedure`. */
+export type RunCreate =
+  | Schemas["CoilConstantRunCreate"]
+  | Schemas["OrthogonalityRunCreate"]
+  | Schemas["MagnetometerRunCreate"]
+  | Schemas["AmbientSurveyRunCreate"];
 
 export const startRunMutation = () =>
   mutationOptions({
-    mutationFn: async (body: CoilConstantRunCreate) =>
-      unwrap(await api.POST("/api/v1/runs", { body })),
+    mutationFn: async (body: RunCreate) => unwrap(await api.POST("/api/v1/runs", { body })),
+  });
+
+type ImportBody = Schemas["Body_import_run_api_v1_runs_import_post"];
+
+/**
+ * Import time records (POST /api/v1/runs/import, multipart): the files and the form fields in
+ * one FormData (see importForm.ts). The client's middleware adds the bearer header; the browser
+ * sets the multipart boundary. The schema types the files as strings (binary), hence the cast.
+ */
+export const importRunMutation = () =>
+  mutationOptions({
+    mutationFn: async (form: FormData) =>
+      unwrap(await api.POST("/api/v1/runs/import", { body: form as unknown as ImportBody })),
   });
 
 /** Ask a queued or running run to stop; the station de-energises the coils and keeps the data. */

@@ -1,6 +1,14 @@
 import { describe, expect, it } from "vitest";
 
-import { appendSamples, emptyTimeRecord, latest, type SampleLike } from "./timeRecord";
+import {
+  appendSamples,
+  currentAxisOf,
+  currentChannelsOf,
+  emptyTimeRecord,
+  latest,
+  plottedChannels,
+  type SampleLike,
+} from "./timeRecord";
 
 const sample = (id: number, channel: string, value: number, second: number): SampleLike => ({
   id,
@@ -67,5 +75,43 @@ describe("appendSamples", () => {
     expect(record.count).toBe(20_000);
     expect(record.channels["field_nt"]!.value.length).toBe(10_000);
     expect(performance.now() - started).toBeLessThan(1000);
+  });
+});
+
+describe("channel selection", () => {
+  it("asks for the field, the single-axis current and one current per axis", () => {
+    expect(plottedChannels()).toEqual(["field_nt", "current_a", "current_X_a", "current_Y_a", "current_Z_a"]);
+    expect(plottedChannels(["X", "W"])).toEqual([
+      "field_nt",
+      "current_a",
+      "current_X_a",
+      "current_Y_a",
+      "current_Z_a",
+      "current_W_a",
+    ]);
+  });
+
+  it("plots every current channel present, current_a first, then by axis", () => {
+    const record = appendSamples(
+      emptyTimeRecord,
+      [
+        sample(1, "field_nt", 50_000, 0),
+        sample(2, "current_Y_a", 0.5, 0),
+        sample(3, "current_X_a", -0.5, 0),
+        sample(4, "quality", 99, 0),
+        sample(5, "voltage_v", 0.1, 0),
+      ],
+      5,
+    );
+    expect(currentChannelsOf(record)).toEqual(["current_X_a", "current_Y_a"]);
+    expect(currentAxisOf("current_X_a")).toBe("X");
+    expect(currentAxisOf("current_a")).toBe("");
+    expect(currentAxisOf("field_nt")).toBeNull();
+  });
+
+  it("keeps a current trace for a record without currents yet", () => {
+    expect(currentChannelsOf(emptyTimeRecord)).toEqual(["current_a"]);
+    const single = appendSamples(emptyTimeRecord, [sample(1, "current_a", 0.95, 0)], 1);
+    expect(currentChannelsOf(single)).toEqual(["current_a"]);
   });
 });

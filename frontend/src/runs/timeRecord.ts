@@ -29,7 +29,39 @@ export interface TimeRecord {
 }
 
 export const FIELD_CHANNEL = "field_nt";
+/** The coil current of a single-axis run; runs on several axes record `current_<axis>_a`. */
 export const CURRENT_CHANNEL = "current_a";
+/** The axes whose current channels are always asked for (the lab's coil systems have these). */
+const USUAL_AXES = ["X", "Y", "Z"] as const;
+
+/** The current channel of `axis` in a run that drives several axes: `current_X_a`. */
+export const axisCurrentChannel = (axis: string): string => `current_${axis}_a`;
+
+/**
+ * The channels the time record plots: the total field, the single-axis current and one
+ * current per axis (X, Y, Z and any other axis the run names), without duplicates.
+ */
+export function plottedChannels(axes: readonly string[] = []): string[] {
+  return [FIELD_CHANNEL, CURRENT_CHANNEL, ...new Set([...USUAL_AXES, ...axes].map(axisCurrentChannel))];
+}
+
+/** The axis a current channel belongs to: "" for `current_a`, "X" for `current_X_a`; null if not a current. */
+export function currentAxisOf(channel: string): string | null {
+  if (channel === CURRENT_CHANNEL) return "";
+  const match = /^current_(.+)_a$/.exec(channel);
+  return match ? match[1]! : null;
+}
+
+/**
+ * The current channels a record holds, `current_a` first, then per axis in name order.
+ * A record with none yet gives `current_a`, so that the plot keeps its current panel.
+ */
+export function currentChannelsOf(record: TimeRecord): string[] {
+  const present = Object.keys(record.channels)
+    .filter((name) => currentAxisOf(name) !== null)
+    .sort((a, b) => (currentAxisOf(a) ?? "").localeCompare(currentAxisOf(b) ?? ""));
+  return present.length > 0 ? present : [CURRENT_CHANNEL];
+}
 
 export const emptyTimeRecord: TimeRecord = { nextAfterId: 0, count: 0, channels: {} };
 
