@@ -165,10 +165,14 @@ def test_write_samples_refuses_bad_rows(db_session, bad, message):
 @pytest.fixture(scope="module")
 def long_record(database):
     """30 000 readings of three channels with spikes, written by COPY."""
+    return write_long_record()
+
+
+def write_long_record(seed=5):
     from gausslab.db import session_factory
     from gausslab.runs.records import SampleRow, write_samples
 
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(seed)
     n = 30_000
     t_us = np.cumsum(rng.integers(50_000, 150_000, n))  # irregular, ~10 Hz
     field = 49_000 + np.cumsum(rng.normal(0, 0.2, n))
@@ -250,6 +254,34 @@ def test_sql_and_portable_decimation_agree(db_session, long_record, monkeypatch,
     assert in_sql == in_numpy
     assert in_sql.channels[0].n_samples == 21000 - 5000
     assert in_sql.channels[0].time[0] >= start and in_sql.channels[0].time[-1] == end
+
+
+def test_the_overview_from_rollups_is_the_m4_of_the_raw_samples(client, auth_headers,
+                                                                 database):
+    from gausslab.db import session_factory
+    from gausslab.runs import rollups
+    from gausslab.runs.records import _m4_python
+
+    run_id, t_us, channels = write_long_record(seed=6)
+    path, params = f"/api/v1/runs/{run_id}/record", {"max_points": 400}
+    raw = client.get(path, params=params, headers=auth_headers).json()
+    with session_factory()() as session:
+        assert rollups.build(session, run_id) <= 3 * rollups.FINE_BUCKETS
+        session.commit()
+    record = client.get(path, params=params, headers=auth_headers).json()
+    assert record["bucket_width_us"] % (1 << 10) == 0  # whole fine buckets (2^k µs wide)
+    origin = us(record["start"])
+    for channel, before in zip(record["channels"], raw["channels"]):
+        assert channel["decimated"] and channel["n_samples"] == before["n_samples"]
+        check_m4(record | {"channel": channel}, t_us, channels[channel["channel"]])
+        # exactly the points M4 over every raw sample gives on the same buckets
+        keep = _m4_python(t_us, channels[channel["channel"]], origin_us=origin,
+                          width_us=record["bucket_width_us"])
+        assert [us(t) for t in channel["time"]] == t_us[keep].tolist()
+        assert channel["value"] == channels[channel["channel"]][keep].tolist()
+    # A range asked for is decimated from the raw samples (rollups cover whole records).
+    ranged = client.get(path, params=params | {"start": raw["start"]}, headers=auth_headers)
+    assert ranged.json() == raw
 
 
 def test_short_or_zoomed_record_comes_whole(client, auth_headers, long_record):

@@ -11,7 +11,8 @@ a database of its own.
    ``insert(Sample)`` for reference). Target ≥ 100 000 samples/s; the ratio is reported.
 2. :func:`gausslab.runs.records.decimated_record` of a 10⁶-sample channel to 5000 points
    (M4 in SQL), fresh after the COPY (no statistics yet) and after ANALYZE; the portable
-   path (fetch everything, M4 in numpy) as the baseline. Target ≤ 300 ms.
+   path (fetch everything, M4 in numpy) as the baseline; then the overview of the
+   completed record from its rollups (:mod:`gausslab.runs.rollups`). Target ≤ 300 ms.
 
 The machine is shared (2 cores): the load average before and after is printed with the
 figures, and each figure is the best and the median of several repetitions.
@@ -170,6 +171,21 @@ def bench_decimation():
         assert portable.channels == record.channels
         print(f"  portable path (numpy M4)   once {portable_s * 1e3:6.0f} ms  (baseline; "
               f"{portable_s / sql[0]:.0f}x the SQL M4, same points)")
+
+        # What a completed run gets: its rollups, built once by the worker.
+        from gausslab.runs import rollups
+
+        t = time.perf_counter()
+        fine = rollups.build(session, run_id)
+        session.commit()
+        build_s = time.perf_counter() - t
+        rolled = best_median([fetch()[0] for _ in range(7)])
+        _, overview = fetch()
+        assert overview.channels[0].n_samples == n and len(overview.channels[0].time) <= 5000
+        print(f"  rollups built once         {build_s * 1e3:6.0f} ms  ({fine:,} fine buckets)")
+        print(f"  overview from the rollups  best {rolled[0] * 1e3:6.0f} ms  median "
+              f"{rolled[1] * 1e3:6.0f} ms   (target 300 ms; {sql[0] / rolled[0]:.0f}x faster "
+              "than the SQL M4 of the raw samples)")
 
 
 def main() -> None:

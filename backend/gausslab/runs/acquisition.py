@@ -40,6 +40,7 @@ from gausslab.hardware.clock import Clock, sleep_until
 from gausslab.hardware.errors import InstrumentError, MalformedResponse
 from gausslab.hardware.gsm19 import Reading
 from gausslab.hardware.station import Station
+from gausslab.runs import rollups
 from gausslab.runs.models import Procedure, Run, RunEvent, RunState, RunStep, StepStatus
 from gausslab.runs.plans import PlannedStep, first_step_of
 from gausslab.runs.records import SampleRow, write_samples
@@ -443,6 +444,12 @@ def _finish(session: Session, run: Run, clock: Clock | None, rec: Recorder | Non
     transition(session, run, state, error=error)
     run.finished_at = clock.now() if clock else utcnow()
     session.commit()
+    try:  # the record is complete: its overview once (derived data, rebuilt at will)
+        rollups.build(session, run.id)
+        session.commit()
+    except Exception:
+        log.exception("run %s: rollups not built; overviews decimate the raw samples", run.id)
+        session.rollback()
     return run.state
 
 

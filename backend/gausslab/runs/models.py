@@ -8,6 +8,7 @@ from sqlalchemy import (
     ForeignKey,
     Index,
     Integer,
+    LargeBinary,
     String,
     Text,
     UniqueConstraint,
@@ -158,6 +159,19 @@ class Sample(Base):
     step: Mapped[int | None]
 
     run: Mapped[Run] = relationship()
+
+
+class SampleRollup(Base):
+    """The M4 summary of a complete channel over fine time buckets (see runs/rollups.py):
+    derived from the samples and rebuilt at will, so kept as one packed array."""
+
+    __tablename__ = "sample_rollups"
+
+    run_id: Mapped[int] = mapped_column(ForeignKey("runs.id", ondelete="CASCADE"),
+                                        primary_key=True)
+    channel: Mapped[str] = mapped_column(String(40), primary_key=True)
+    width_us: Mapped[int] = mapped_column(BigInteger)  # fine bucket k: k·width <= t_us < …
+    buckets: Mapped[bytes] = mapped_column(LargeBinary)  # rollups.BUCKET records, packed
 
 
 class Result(Base):

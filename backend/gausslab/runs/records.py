@@ -52,6 +52,7 @@ from gausslab.auth.models import User
 from gausslab.db import session_factory
 from gausslab.errors import Invalid, NotFound
 from gausslab.lab.models import CoilSystem
+from gausslab.runs import rollups
 from gausslab.runs.models import Procedure, Run, RunState, RunStep, Sample, StepStatus
 from gausslab.runs.schemas import RecordImportForm
 from gausslab.science.timerecords import detect_current_steps, merge_records
@@ -390,7 +391,19 @@ def decimated_record(
             .order_by(Sample.time, Sample.id)).all()
         result[name] = ChannelRecord(name, [_utc(t) for t, _ in rows], [v for _, v in rows],
                                      len(rows), False)
-    if to_decimate and in_database:
+    summaries = ({name: rollups.overview(session, run_id, name, lo_us=_us(lo), hi_us=_us(hi),
+                                         buckets=buckets) for name in to_decimate}
+                 if to_decimate and start is None and end is None else {})
+    if summaries and all(summaries.values()):
+        # The whole of a complete record: M4 of its stored rollups (the same points, from
+        # ~10⁴ rows instead of every sample), on the rollups' bucket grid.
+        for name, summary in summaries.items():
+            result[name] = ChannelRecord(name, [_from_us(int(t)) for t in summary.time_us],
+                                         summary.value.tolist(), summary.n_samples, True)
+        some = next(iter(summaries.values()))
+        lo, width_us = _from_us(some.origin_us), some.width_us
+        buckets = -(-(_us(hi) - some.origin_us + 1) // width_us)
+    elif to_decimate and in_database:
         result |= _m4_in_database(session, run_id, to_decimate, lo, hi, width_us)
     elif to_decimate:
         for name in to_decimate:
@@ -943,6 +956,7 @@ def import_coil_constant_run(
                     yield SampleRow(t, c, v, s)
 
     written = write_samples(session, run.id, rows())
+    rollups.build(session, run.id)  # the record is complete: its overview once
     audit.record(session, actor=operator, action="import", entity=run, changes={
         "state": RunState.acquired.value, "procedure": run.procedure,
         "coil_system_id": coil_system.id, "axis": axis.name, "samples": written,
