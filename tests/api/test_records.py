@@ -572,11 +572,13 @@ def test_export_streams_in_chunks(db_session, long_record):
     assert float(first[1]) == channels["field_nt"][0] and first[4] == ""
 
 
-def test_portable_path_on_sqlite(tmp_path):
-    """The embedded demo's SQLite: executemany ingestion, numpy M4, the same CSV export."""
+def test_portable_path_on_sqlite(tmp_path, monkeypatch):
+    """The embedded demo's SQLite: executemany ingestion, numpy M4, the same CSV export,
+    rollups."""
     from sqlalchemy import create_engine, event
     from sqlalchemy.orm import Session
 
+    from gausslab.runs import rollups
     from gausslab.migrate import upgrade
     from gausslab.runs.records import SampleRow, decimated_record, record_csv, write_samples
 
@@ -597,6 +599,13 @@ def test_portable_path_on_sqlite(tmp_path):
         assert min(channel.value) == 48_700.0 + 777 % 97 and max(channel.value) == 49_096.0
         text = "".join(record_csv(session, run_id))
         assert text.splitlines()[1] == "2026-12-13T01:00:00.000000Z,49000.0,"
+        monkeypatch.setattr(rollups, "MIN_SAMPLES", 1000)  # rollups of a short record too
+        assert rollups.build(session, run_id) > 0
+        session.commit()
+        rolled = decimated_record(session, run_id, max_points=100)
+        assert rolled.channels[0].n_samples == 3000
+        assert min(rolled.channels[0].value) == min(channel.value)
+        assert max(rolled.channels[0].value) == max(channel.value)
         with pytest.raises(ValueError, match="row 0: time"):
             write_samples(session, run_id, [SampleRow(datetime(2026, 1, 1), "x", 1.0)])
     engine.dispose()

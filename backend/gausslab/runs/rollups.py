@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from datetime import UTC, datetime, timedelta
 
 import numpy as np
 from sqlalchemy import delete, select, text
@@ -27,6 +28,7 @@ FINE_BUCKETS = 20_000
 #: channels with fewer samples are not rolled up: their raw decimation is already fast
 MIN_SAMPLES = 20_000
 
+_EPOCH, _ONE_US = datetime(1970, 1, 1, tzinfo=UTC), timedelta(microseconds=1)
 _PG_EPOCH_US = 946_684_800 * 1_000_000  # 2000-01-01, PostgreSQL's binary time origin
 _BINARY_ROW = np.dtype([("n", ">i2"), ("l1", ">i4"), ("t", ">i8"), ("l2", ">i4"), ("v", ">f8")])
 _BINARY_HEADER = 19  # signature, flags, extension length
@@ -49,7 +51,8 @@ def channel_arrays(session: Session, run_id: int, channel: str) -> tuple[np.ndar
         select(Sample.time, Sample.value)
         .where(Sample.run_id == run_id, Sample.channel == channel)
         .order_by(Sample.time, Sample.id)).all()
-    time_us = np.array([round(t.timestamp() * 1e6) for t, _ in result], dtype=np.int64)
+    time_us = np.array([(t.astimezone(UTC) - _EPOCH) // _ONE_US for t, _ in result],
+                       dtype=np.int64)
     return time_us, np.array([v for _, v in result], dtype=float)
 
 
