@@ -6,6 +6,7 @@ import io
 import pytest
 from pypdf import PdfReader
 
+from gausslab.certificates.rounding import reported
 from gausslab.sim.world import TRUE_CONSTANTS_NT_PER_A
 from tests.helpers import wait_for
 from tests.workers.runs import all_samples, start_run, wait_finished
@@ -51,7 +52,8 @@ def test_run_is_acquired_solved_and_certified(client, auth_headers, demo_system,
     assert pdf.headers["content-type"] == "application/pdf"
     text = "".join(page.extract_text() for page in PdfReader(io.BytesIO(pdf.content)).pages)
     assert certificate["number"] in text and f"k = {k:.2f}" in text
-    assert f"{result['value']:.2f}" in text
+    value, expanded = reported(result["value"], result["expanded_uncertainty"], "nT/A")
+    assert f"{value} ± {expanded}" in text  # rounded at U's second digit (GUM 7.2.6)
 
 
 def test_device_failure_keeps_samples_and_de_energises(client, auth_headers, demo_system,

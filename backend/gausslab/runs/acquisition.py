@@ -1,7 +1,9 @@
-"""Acquisition of a coil-constant sequence on a station (runs on the station worker).
+"""Acquisition of a run's sequence on a station (runs on the station worker).
 
-The sequence is thesis Table 8: zero, +I, −I, each for ``dwell_s``, repeated, with a
-closing zero step so that every excitation has ambient readings before and after it.
+The plan comes from :mod:`gausslab.runs.plans` (coil constant, orthogonality, magnetometer,
+ambient survey); each step sets the currents of the run's axes for ``dwell_s`` while the
+magnetometer's readings, the currents measured with them (and, for a magnetometer
+calibration, the device under test) are recorded.
 
 How it behaves, and why:
 
@@ -42,7 +44,7 @@ from gausslab.hardware.gsm19 import Reading
 from gausslab.hardware.station import Station
 from gausslab.runs import rollups
 from gausslab.runs.models import Procedure, Run, RunEvent, RunState, RunStep, StepStatus
-from gausslab.runs.plans import PlannedStep, first_step_of
+from gausslab.runs.plans import PlannedStep, current_channel, first_step_of
 from gausslab.runs.records import SampleRow, write_samples
 from gausslab.runs.schemas import InterlockSettings
 from gausslab.runs.service import plan_of, transition
@@ -83,17 +85,6 @@ class StepInterrupted(Exception):
 
 class InterlockStop(Exception):
     """An interlock that stops the run (over-current)."""
-
-
-def current_channel(axis: str, n_axes: int) -> str:
-    """``current_a`` when the run drives one axis, else ``current_X_a`` per axis."""
-    return "current_a" if n_axes == 1 else f"current_{axis}_a"
-
-
-def _measure_current(station: Station, axis: str) -> float:
-    """Over the axis's shunt when the station has an ammeter there, else the source's own."""
-    measure = getattr(station, "measure_current_a", None)
-    return measure(axis) if measure else station.current_sources[axis].current_a
 
 
 def _retrying(rec: Recorder, what: str, read: Callable[[], T], step: int) -> T:
@@ -213,7 +204,7 @@ def _record_step(rec: Recorder, station: Station, run: Run, index: int, planned:
                 continue  # taken before the switch
             currents = {
                 axis: _retrying(rec, f"current measurement {axis}",
-                                lambda axis=axis: _measure_current(station, axis), index)
+                                lambda axis=axis: station.measure_current_a(axis), index)
                 for axis in axes
             }
             rec.add_reading(reading, currents, index)

@@ -32,6 +32,12 @@ class PlannedStep:
         return all(c == 0.0 for c in self.currents_a.values())
 
 
+def current_channel(axis: str, n_axes: int) -> str:
+    """The sample channel of an axis's measured current: ``current_a`` when the run drives
+    one axis, else ``current_X_a`` per axis."""
+    return "current_a" if n_axes == 1 else f"current_{axis}_a"
+
+
 def first_step_of(plan: Sequence[PlannedStep], repetition: int) -> int:
     """Index in ``plan`` where ``repetition`` starts (``len(plan)`` when past the end)."""
     return next((i for i, s in enumerate(plan) if s.repetition >= repetition), len(plan))

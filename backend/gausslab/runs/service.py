@@ -103,11 +103,11 @@ def create_run(session: Session, data: RunCreate, *, operator: User, station: st
 def transition(session: Session, run: Run, state: RunState, *, error: str | None = None,
                actor: User | None = None) -> None:
     """Move a run to ``state`` (audited); ``error`` says why a run failed."""
-    audit.record(session, actor=actor, action="state", entity=run,
-                 changes={"from": run.state, "to": state, **({"error": error} if error else {})})
+    before = audit.snapshot(run, "state", "error")
     run.state = state
     if error is not None:
         run.error = error
+    audit.record_update(session, actor=actor, action="state", entity=run, before=before)
 
 
 ABORTABLE_STATES = {RunState.draft, RunState.queued, RunState.running, RunState.paused}
@@ -120,9 +120,11 @@ def request_abort(session: Session, run_id: int, *, actor: User) -> Run:
         raise Conflict(
             f"run {run_id} is {run.state}; only a queued, running or paused run can be aborted"
         )
+    before = audit.snapshot(run, "abort_requested_at")
     run.abort_requested_at = run.abort_requested_at or utcnow()
     if run.state in (RunState.running, RunState.paused):
-        audit.record(session, actor=actor, action="abort_requested", entity=run)
+        audit.record_update(session, actor=actor, action="abort_requested", entity=run,
+                            before=before)
     else:  # nothing is energised yet
         transition(session, run, RunState.aborted, error="aborted before it started",
                    actor=actor)
@@ -136,8 +138,10 @@ def request_pause(session: Session, run_id: int, *, actor: User) -> Run:
     if run.state != RunState.running:
         raise Conflict(f"run {run_id} is {run.state}; only a running run can be paused")
     if run.pause_requested_at is None:
+        before = audit.snapshot(run, "pause_requested_at")
         run.pause_requested_at = utcnow()
-        audit.record(session, actor=actor, action="pause_requested", entity=run)
+        audit.record_update(session, actor=actor, action="pause_requested", entity=run,
+                            before=before)
     return run
 
 
@@ -146,8 +150,10 @@ def request_resume(session: Session, run_id: int, *, actor: User) -> Run:
     run = get_run(session, run_id)
     if run.pause_requested_at is None or run.state not in (RunState.running, RunState.paused):
         raise Conflict(f"run {run_id} is {run.state} and not paused; nothing to resume")
+    before = audit.snapshot(run, "pause_requested_at")
     run.pause_requested_at = None
-    audit.record(session, actor=actor, action="resume_requested", entity=run)
+    audit.record_update(session, actor=actor, action="resume_requested", entity=run,
+                        before=before)
     return run
 
 

@@ -31,8 +31,8 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from gausslab import __version__
 from gausslab.db import utcnow
-from gausslab.runs.acquisition import current_channel
 from gausslab.runs.models import Procedure, Result, Run, RunState, RunStep, Sample, StepStatus
+from gausslab.runs.plans import current_channel
 from gausslab.runs.service import transition
 from gausslab.science import magnetometer, orthogonality, timerecords
 from gausslab.science.coil_constant import effective_sample_size, solve_coil_constant_sequence
