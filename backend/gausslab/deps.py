@@ -1,4 +1,28 @@
-"""Typed dependencies: database session, current user, role guards."""
+"""Typed dependencies: database session, current user, role guards.
+
+A request authenticates with ``Authorization: Bearer <credential>``: a JWT from
+``POST /api/v1/auth/token`` (acts with the user's role) or an API token ``glt_…`` (acts with
+the token's role). Admin may do everything; auditor is read-only everywhere: every guard below
+refuses it, whatever roles the guard names. The role matrix (✓ allowed, – 403, no credential 401;
+tests/api/test_role_matrix.py checks every route of the app against it):
+
+====================================================  =====  ====  ========  ======  =======
+Endpoints                                             admin  tech  reviewer  signer  auditor
+====================================================  =====  ====  ========  ======  =======
+``GET`` everything (lists, records, live stream,        ✓      ✓      ✓        ✓       ✓
+audit trail, certificates, ``/auth/me``,
+``/auth/tokens``)
+``POST /calculate/*`` (stateless, stores nothing)       ✓      ✓      ✓        ✓       ✓
+``POST /coil-systems``, ``/instruments``                ✓      ✓      –        –       –
+``POST /runs``, ``/runs/import``,                       ✓      ✓      –        –       –
+``/runs/{id}/abort|pause|resume``
+``POST /runs/{id}/certificate``                         ✓      ✓      –        ✓       –
+``POST /auth/tokens``, ``/auth/tokens/{id}/revoke``     ✓      ✓      ✓        ✓       –
+====================================================  =====  ====  ========  ======  =======
+
+Public (no credential): ``GET /health``, ``POST /auth/token`` (login, throttled),
+``/docs``, ``/api/v1/openapi.json`` and the built frontend.
+"""
 
 from collections.abc import Iterator
 from typing import Annotated
@@ -11,7 +35,10 @@ from gausslab.auth import service as auth_service
 from gausslab.auth.models import Role, User
 from gausslab.db import session_scope
 
-oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token")
+oauth2_scheme = OAuth2PasswordBearer(
+    tokenUrl="/api/v1/auth/token",
+    description="A JWT from the login endpoint, or an API token `glt_…`.",
+)
 
 
 def get_session() -> Iterator[Session]:
@@ -24,11 +51,12 @@ SessionDep = Annotated[Session, Depends(get_session)]
 
 
 def get_current_user(session: SessionDep, token: Annotated[str, Depends(oauth2_scheme)]) -> User:
-    user = auth_service.user_from_token(session, token)
+    """The user a JWT or an API token names; with an API token it acts with the token's role."""
+    user = auth_service.user_from_bearer(session, token)
     if user is None:
         raise HTTPException(
             status.HTTP_401_UNAUTHORIZED,
-            detail="invalid or expired token",
+            detail="invalid, expired or revoked token",
             headers={"WWW-Authenticate": "Bearer"},
         )
     return user
@@ -38,11 +66,12 @@ CurrentUser = Annotated[User, Depends(get_current_user)]
 
 
 def require_roles(*roles: Role):
-    """Dependency that admits only the given roles (admin always)."""
+    """Dependency that admits only the given roles: admin always, auditor never (read-only)."""
+    allowed = ", ".join(r.value for r in roles if r != Role.auditor) or Role.admin.value
 
     def guard(user: CurrentUser) -> User:
-        if user.role != Role.admin and user.role not in roles:
-            allowed = ", ".join(r.value for r in roles)
+        role = user.acting_role
+        if role == Role.auditor or (role != Role.admin and role not in roles):
             raise HTTPException(status.HTTP_403_FORBIDDEN, detail=f"requires role: {allowed}")
         return user
 
@@ -50,3 +79,5 @@ def require_roles(*roles: Role):
 
 
 Operator = Annotated[User, Depends(require_roles(Role.technician))]
+# Any role that may write (not auditor): for a user's own credentials.
+Writer = Annotated[User, Depends(require_roles(Role.technician, Role.reviewer, Role.signer))]

@@ -41,11 +41,16 @@ def draft_run_with_a_sample(session) -> int:
     return run.id
 
 
-@pytest.mark.parametrize("table", ["audit_events", "samples"])
-def test_append_only_tables_refuse_update_and_delete(db_session, client, auth_headers, table):
+@pytest.mark.parametrize("table", ["audit_events", "samples", "run_events"])
+def test_append_only_tables_refuse_update_delete_and_truncate(db_session, client, auth_headers,
+                                                              table):
     client.post("/api/v1/coil-systems", json=coil_system_body(), headers=auth_headers)
-    draft_run_with_a_sample(db_session)
-    for statement in (f"UPDATE {table} SET id = id", f"DELETE FROM {table}"):
+    run_id = draft_run_with_a_sample(db_session)
+    db_session.execute(text("INSERT INTO run_events (run_id, time, kind, message) "
+                            "VALUES (:r, now(), 'paused', 'test')"), {"r": run_id})
+    db_session.commit()
+    for statement in (f"UPDATE {table} SET id = id", f"DELETE FROM {table}",
+                      f"TRUNCATE {table} CASCADE"):
         with pytest.raises(DBAPIError, match="immutable"):
             db_session.execute(text(statement))
         db_session.rollback()

@@ -578,8 +578,8 @@ def test_portable_path_on_sqlite(tmp_path, monkeypatch):
     from sqlalchemy import create_engine, event
     from sqlalchemy.orm import Session
 
-    from gausslab.runs import rollups
     from gausslab.migrate import upgrade
+    from gausslab.runs import rollups
     from gausslab.runs.records import SampleRow, decimated_record, record_csv, write_samples
 
     url = f"sqlite:///{tmp_path / 'demo.sqlite'}"
