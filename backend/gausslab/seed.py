@@ -50,6 +50,6 @@ def seed_demo(session: Session) -> None:
             lab_service.create_instrument(
                 session,
                 InstrumentBase(kind=kind, make=make, model=model, serial=serial,
-                               calibration_due=due),
+                               calibration_interval_days=365, calibration_due=due),
                 actor=None,
             )

@@ -44,6 +44,8 @@ WRITES = {
     ("POST", "/api/v1/auth/tokens/{token_id}/revoke"): EVERYONE_BUT_AUDITOR,
     ("POST", "/api/v1/coil-systems"): OPERATORS,
     ("POST", "/api/v1/instruments"): OPERATORS,
+    ("PATCH", "/api/v1/instruments/{instrument_id}"): OPERATORS,
+    ("POST", "/api/v1/instruments/{instrument_id}/certificates"): OPERATORS,
     ("POST", "/api/v1/runs"): OPERATORS,
     ("POST", "/api/v1/runs/import"): OPERATORS,
     ("POST", "/api/v1/runs/{run_id}/abort"): OPERATORS,

@@ -1,6 +1,7 @@
 from datetime import date, datetime
+from typing import Any
 
-from sqlalchemy import Date, ForeignKey, String, UniqueConstraint
+from sqlalchemy import JSON, Date, ForeignKey, String, UniqueConstraint
 from sqlalchemy.orm import Mapped, mapped_column, relationship
 
 from gausslab.db import Base, UTCDateTime, utcnow
@@ -49,5 +50,40 @@ class Instrument(Base):
     make: Mapped[str] = mapped_column(String(100))
     model: Mapped[str] = mapped_column(String(100))
     serial: Mapped[str] = mapped_column(String(100))
+    # active, sent_for_calibration, out_of_service, retired (schemas.InstrumentStatus)
+    status: Mapped[str] = mapped_column(String(30), default="active", server_default="active")
+    calibration_interval_days: Mapped[int | None]
+    # The due date of the latest calibration; a run may use the instrument up to this day.
     calibration_due: Mapped[date | None] = mapped_column(Date())
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+    certificates: Mapped[list["InstrumentCertificate"]] = relationship(
+        back_populates="instrument",
+        order_by=lambda: [InstrumentCertificate.calibration_date.desc(),
+                          InstrumentCertificate.id.desc()],
+    )
+
+    @property
+    def label(self) -> str:
+        """How people name it, e.g. ``GEM Systems GSM-19 SIM-19001``."""
+        return f"{self.make} {self.model} {self.serial}"
+
+
+class InstrumentCertificate(Base):
+    """A calibration certificate received for one of our instruments (from the issuing lab)."""
+
+    __tablename__ = "instrument_certificates"
+    __table_args__ = (UniqueConstraint("issuer", "certificate_number"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    instrument_id: Mapped[int] = mapped_column(ForeignKey("instruments.id"), index=True)
+    issuer: Mapped[str] = mapped_column(String(200))
+    certificate_number: Mapped[str] = mapped_column(String(100))
+    calibration_date: Mapped[date] = mapped_column(Date())
+    due_date: Mapped[date] = mapped_column(Date())
+    # The calibrated values: [{"quantity", "value", "unit", "expanded_uncertainty",
+    # "coverage_factor"}, …]
+    values: Mapped[list[dict[str, Any]]] = mapped_column(JSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+    instrument: Mapped[Instrument] = relationship(back_populates="certificates")

@@ -5,11 +5,13 @@ from typing import Any
 from sqlalchemy import (
     JSON,
     BigInteger,
+    Column,
     ForeignKey,
     Index,
     Integer,
     LargeBinary,
     String,
+    Table,
     Text,
     UniqueConstraint,
 )
@@ -17,7 +19,7 @@ from sqlalchemy.orm import Mapped, mapped_column, relationship
 
 from gausslab.auth.models import User
 from gausslab.db import Base, UTCDateTime, utcnow
-from gausslab.lab.models import CoilAxis, CoilSystem
+from gausslab.lab.models import CoilAxis, CoilSystem, Instrument
 
 
 class RunState(StrEnum):
@@ -39,6 +41,15 @@ class Procedure(StrEnum):
     orthogonality = "orthogonality"  # a pair of axes (Tables 15-17)
     magnetometer = "magnetometer"  # a tri-axial magnetometer inside the coils (Table 24)
     ambient_survey = "ambient_survey"  # coils at 0 A: the site's noise (SCIENCE §5)
+
+
+#: The instruments a run used (forward trace: run → standards; reverse: standard → runs).
+run_instruments = Table(
+    "run_instruments",
+    Base.metadata,
+    Column("run_id", ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True),
+    Column("instrument_id", ForeignKey("instruments.id"), primary_key=True, index=True),
+)
 
 
 class Run(Base):
@@ -72,6 +83,9 @@ class Run(Base):
     coil_system: Mapped[CoilSystem] = relationship()
     axis: Mapped[CoilAxis | None] = relationship()
     operator: Mapped[User] = relationship()
+    instruments: Mapped[list[Instrument]] = relationship(
+        secondary=run_instruments, order_by=Instrument.id
+    )
     steps: Mapped[list["RunStep"]] = relationship(order_by="RunStep.index")
     events: Mapped[list["RunEvent"]] = relationship(order_by="RunEvent.id", viewonly=True)
     result: Mapped["Result | None"] = relationship(back_populates="run")

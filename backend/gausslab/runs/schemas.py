@@ -12,6 +12,7 @@ from pydantic import (
 )
 
 from gausslab.certificates.schemas import CertificateRead
+from gausslab.lab.schemas import InstrumentRead
 from gausslab.runs.models import Procedure, RunState, StepStatus
 
 
@@ -43,6 +44,10 @@ class SequenceTiming(BaseModel):
     dwell_s: float = Field(default=20.0, ge=5.0, le=3600.0, description="duration of each step")
     dead_band_s: float = Field(default=3.0, ge=0.0, description="settling time dropped after a switch")
     interlocks: InterlockSettings = Field(default_factory=InterlockSettings)
+    instrument_ids: list[int] = Field(
+        default_factory=list, max_length=50,
+        description="the instruments the run uses; each must be active and in calibration",
+    )
 
     @model_validator(mode="after")
     def _dead_band_inside_dwell(self) -> "SequenceTiming":
@@ -195,6 +200,7 @@ class RunRead(BaseModel):
     worker: str | None = Field(description="host:pid of the process that acquired it last")
     result: ResultRead | None
     certificate: CertificateRead | None
+    instruments: list[InstrumentRead] = Field(description="the instruments the run used")
 
 
 class SampleRead(BaseModel):

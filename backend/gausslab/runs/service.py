@@ -8,7 +8,9 @@ from gausslab.audit import service as audit
 from gausslab.auth.models import User
 from gausslab.db import utcnow
 from gausslab.errors import Conflict, Invalid, NotFound
-from gausslab.lab.models import CoilAxis, CoilSystem
+from gausslab.lab import service as lab
+from gausslab.lab.models import CoilAxis, CoilSystem, Instrument
+from gausslab.lab.schemas import utc_today
 from gausslab.runs import plans
 from gausslab.runs.models import Run, RunEvent, RunState, Sample
 from gausslab.runs.plans import PlannedStep
@@ -74,6 +76,7 @@ def create_run(session: Session, data: RunCreate, *, operator: User, station: st
     coil_system = session.get(CoilSystem, data.coil_system_id)
     if coil_system is None:
         raise Invalid(f"coil_system_id: coil system {data.coil_system_id} does not exist")
+    instruments = _instruments_in_calibration(session, data.instrument_ids)
     axes, plan = draft_plan(coil_system, data)
     limits = {a.name: plans.AxisLimits(a.name, a.approx_constant_nt_per_a, a.max_current_a,
                                        a.resistance_ohm, a.max_power_w)
@@ -89,15 +92,30 @@ def create_run(session: Session, data: RunCreate, *, operator: User, station: st
         axis=coil_system.axis(axes[0]) if len(axes) == 1 else None,
         operator=operator,
         station=station,
-        parameters={**data.model_dump(mode="json", exclude={"procedure", "coil_system_id"}),
+        parameters={**data.model_dump(mode="json", exclude={"procedure", "coil_system_id",
+                                                            "instrument_ids"}),
                     "axes": axes},
+        instruments=instruments,
     )
     session.add(run)
     session.flush()
     audit.record(session, actor=operator, action="create", entity=run,
                  changes={"procedure": run.procedure, "coil_system_id": coil_system.id,
-                          **run.parameters})
+                          **run.parameters, "instrument_ids": [i.id for i in instruments]})
     return run
+
+
+def _instruments_in_calibration(session: Session, ids: list[int]) -> list[Instrument]:
+    """The instruments named, each active and in calibration today (UTC); else a 422 naming
+    every one that is not and why."""
+    ids = list(dict.fromkeys(ids))
+    found = {i.id: i for i in session.scalars(select(Instrument).where(Instrument.id.in_(ids)))}
+    today = utc_today()
+    problems = [f"instrument {i} does not exist" if i not in found
+                else lab.calibration_problem(found[i], on=today) for i in ids]
+    if problems := [p for p in problems if p]:
+        raise Invalid("instrument_ids: " + "; ".join(problems))
+    return sorted(found.values(), key=lambda i: i.id)  # as Run.instruments loads them
 
 
 def transition(session: Session, run: Run, state: RunState, *, error: str | None = None,

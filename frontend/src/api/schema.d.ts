@@ -305,6 +305,74 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/instruments/{instrument_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Instrument
+         * @description The instrument with its calibration certificates received, newest first.
+         */
+        get: operations["get_instrument_api_v1_instruments__instrument_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        /**
+         * Update Instrument
+         * @description Change the status (e.g. sent_for_calibration, out_of_service) or the calibration
+         *     interval; only an active instrument in calibration may be used in a run.
+         */
+        patch: operations["update_instrument_api_v1_instruments__instrument_id__patch"];
+        trace?: never;
+    };
+    "/api/v1/instruments/{instrument_id}/certificates": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** List Instrument Certificates */
+        get: operations["list_instrument_certificates_api_v1_instruments__instrument_id__certificates_get"];
+        put?: never;
+        /**
+         * Add Instrument Certificate
+         * @description Enter a calibration certificate received; the instrument's calibration_due becomes the
+         *     certificate's due date (given, or calibration_date + calibration_interval_days).
+         */
+        post: operations["add_instrument_certificate_api_v1_instruments__instrument_id__certificates_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/instruments/{instrument_id}/runs": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Instrument Runs
+         * @description The runs that used the instrument, newest first: the impact review when it is found
+         *     out of tolerance.
+         */
+        get: operations["list_instrument_runs_api_v1_instruments__instrument_id__runs_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/runs": {
         parameters: {
             query?: never;
@@ -596,6 +664,11 @@ export interface components {
              * @default 300
              */
             dwell_s: number;
+            /**
+             * Instrument Ids
+             * @description the instruments the run uses; each must be active and in calibration
+             */
+            instrument_ids?: number[];
             interlocks?: components["schemas"]["InterlockSettings"];
             /**
              * Procedure
@@ -807,6 +880,31 @@ export interface components {
             /** Sha256 */
             sha256: string;
         };
+        /**
+         * CertificateValue
+         * @description One calibrated value of a certificate received, with its expanded uncertainty.
+         */
+        CertificateValue: {
+            /**
+             * Coverage Factor
+             * @default 2
+             */
+            coverage_factor: number;
+            /** Expanded Uncertainty */
+            expanded_uncertainty: number;
+            /**
+             * Quantity
+             * @example total field offset
+             */
+            quantity: string;
+            /**
+             * Unit
+             * @example nT
+             */
+            unit: string;
+            /** Value */
+            value: number;
+        };
         /** ChannelRecordRead */
         ChannelRecordRead: {
             /** Channel */
@@ -945,6 +1043,11 @@ export interface components {
              * @default 20
              */
             dwell_s: number;
+            /**
+             * Instrument Ids
+             * @description the instruments the run uses; each must be active and in calibration
+             */
+            instrument_ids?: number[];
             interlocks?: components["schemas"]["InterlockSettings"];
             /**
              * Procedure
@@ -1073,8 +1176,16 @@ export interface components {
         };
         /** InstrumentBase */
         InstrumentBase: {
-            /** Calibration Due */
+            /**
+             * Calibration Due
+             * @description a run may use the instrument up to and including this day
+             */
             calibration_due?: string | null;
+            /**
+             * Calibration Interval Days
+             * @description days from a calibration to the next one due; a certificate without a due date is due this many days after its calibration date
+             */
+            calibration_interval_days?: number | null;
             kind: components["schemas"]["InstrumentKind"];
             /** Make */
             make: string;
@@ -1082,16 +1193,76 @@ export interface components {
             model: string;
             /** Serial */
             serial: string;
+            /** @default active */
+            status: components["schemas"]["InstrumentStatus"];
         };
-        /**
-         * InstrumentKind
-         * @enum {string}
-         */
-        InstrumentKind: "overhauser" | "current_source" | "voltmeter" | "shunt" | "fluxgate";
-        /** InstrumentRead */
-        InstrumentRead: {
-            /** Calibration Due */
+        /** InstrumentCertificateCreate */
+        InstrumentCertificateCreate: {
+            /**
+             * Calibration Date
+             * Format: date
+             */
+            calibration_date: string;
+            /** Certificate Number */
+            certificate_number: string;
+            /**
+             * Due Date
+             * @description next calibration due; default: calibration_date + the instrument's calibration_interval_days
+             */
+            due_date?: string | null;
+            /**
+             * Issuer
+             * @example PTB
+             */
+            issuer: string;
+            /** Values */
+            values?: components["schemas"]["CertificateValue"][];
+        };
+        /** InstrumentCertificateRead */
+        InstrumentCertificateRead: {
+            /**
+             * Calibration Date
+             * Format: date
+             */
+            calibration_date: string;
+            /** Certificate Number */
+            certificate_number: string;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /**
+             * Due Date
+             * Format: date
+             */
+            due_date: string;
+            /** Id */
+            id: number;
+            /** Instrument Id */
+            instrument_id: number;
+            /** Issuer */
+            issuer: string;
+            /** Values */
+            values: components["schemas"]["CertificateValue"][];
+        };
+        /** InstrumentDetail */
+        InstrumentDetail: {
+            /**
+             * Calibration Due
+             * @description a run may use the instrument up to and including this day
+             */
             calibration_due?: string | null;
+            /**
+             * Calibration Interval Days
+             * @description days from a calibration to the next one due; a certificate without a due date is due this many days after its calibration date
+             */
+            calibration_interval_days?: number | null;
+            /**
+             * Certificates
+             * @description newest calibration first
+             */
+            certificates: components["schemas"]["InstrumentCertificateRead"][];
             /** Id */
             id: number;
             kind: components["schemas"]["InstrumentKind"];
@@ -1101,6 +1272,51 @@ export interface components {
             model: string;
             /** Serial */
             serial: string;
+            /** @default active */
+            status: components["schemas"]["InstrumentStatus"];
+        };
+        /**
+         * InstrumentKind
+         * @enum {string}
+         */
+        InstrumentKind: "overhauser" | "current_source" | "voltmeter" | "shunt" | "fluxgate";
+        /** InstrumentRead */
+        InstrumentRead: {
+            /**
+             * Calibration Due
+             * @description a run may use the instrument up to and including this day
+             */
+            calibration_due?: string | null;
+            /**
+             * Calibration Interval Days
+             * @description days from a calibration to the next one due; a certificate without a due date is due this many days after its calibration date
+             */
+            calibration_interval_days?: number | null;
+            /** Id */
+            id: number;
+            kind: components["schemas"]["InstrumentKind"];
+            /** Make */
+            make: string;
+            /** Model */
+            model: string;
+            /** Serial */
+            serial: string;
+            /** @default active */
+            status: components["schemas"]["InstrumentStatus"];
+        };
+        /**
+         * InstrumentStatus
+         * @enum {string}
+         */
+        InstrumentStatus: "active" | "sent_for_calibration" | "out_of_service" | "retired";
+        /**
+         * InstrumentUpdate
+         * @description The fields a technician may change; only those given are changed.
+         */
+        InstrumentUpdate: {
+            /** Calibration Interval Days */
+            calibration_interval_days?: number | null;
+            status?: components["schemas"]["InstrumentStatus"] | null;
         };
         /**
          * InterlockSettings
@@ -1236,6 +1452,11 @@ export interface components {
              * @default 25
              */
             field_ut: number;
+            /**
+             * Instrument Ids
+             * @description the instruments the run uses; each must be active and in calibration
+             */
+            instrument_ids?: number[];
             interlocks?: components["schemas"]["InterlockSettings"];
             /**
              * Procedure
@@ -1382,6 +1603,11 @@ export interface components {
              * @default 50
              */
             dwell_s: number;
+            /**
+             * Instrument Ids
+             * @description the instruments the run uses; each must be active and in calibration
+             */
+            instrument_ids?: number[];
             interlocks?: components["schemas"]["InterlockSettings"];
             /**
              * Procedure
@@ -1431,6 +1657,17 @@ export interface components {
         Page_CoilSystemRead_: {
             /** Items */
             items: components["schemas"]["CoilSystemRead"][];
+            /** Limit */
+            limit: number;
+            /** Offset */
+            offset: number;
+            /** Total */
+            total: number;
+        };
+        /** Page[InstrumentCertificateRead] */
+        Page_InstrumentCertificateRead_: {
+            /** Items */
+            items: components["schemas"]["InstrumentCertificateRead"][];
             /** Limit */
             limit: number;
             /** Offset */
@@ -1677,6 +1914,11 @@ export interface components {
             heartbeat_at: string | null;
             /** Id */
             id: number;
+            /**
+             * Instruments
+             * @description the instruments the run used
+             */
+            instruments: components["schemas"]["InstrumentRead"][];
             /** Operator Email */
             operator_email: string;
             /** Parameters */
@@ -2743,6 +2985,310 @@ export interface operations {
             };
             /** @description Role not allowed */
             403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    get_instrument_api_v1_instruments__instrument_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                instrument_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InstrumentDetail"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    update_instrument_api_v1_instruments__instrument_id__patch: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                instrument_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["InstrumentUpdate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InstrumentRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    list_instrument_certificates_api_v1_instruments__instrument_id__certificates_get: {
+        parameters: {
+            query?: {
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path: {
+                instrument_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Page_InstrumentCertificateRead_"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    add_instrument_certificate_api_v1_instruments__instrument_id__certificates_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                instrument_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["InstrumentCertificateCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InstrumentCertificateRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    list_instrument_runs_api_v1_instruments__instrument_id__runs_get: {
+        parameters: {
+            query?: {
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path: {
+                instrument_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Page_RunRead_"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
                 headers: {
                     [name: string]: unknown;
                 };
