@@ -116,7 +116,8 @@ def test_bad_certificates_and_instruments_are_422_naming_the_field(client, auth_
     assert negative.status_code == 422
     assert "calibration_interval_days" in negative.json()["detail"]
     for patch in ({"status": "broken"}, {"status": None}, {"calibration_interval_days": 0}):
-        response = client.patch(f"/api/v1/instruments/{instrument['id']}", json=patch,
+        response = client.patch(f"/api/v1/instruments/{instrument['id']}",
+                                json={"version": instrument["version"], **patch},
                                 headers=auth_headers)
         assert response.status_code == 422, patch
         assert next(iter(patch)) in response.json()["detail"]
@@ -130,7 +131,8 @@ def test_bad_certificates_and_instruments_are_422_naming_the_field(client, auth_
 def test_a_status_change_is_audited_before_and_after(client, auth_headers):
     instrument = make_instrument(client, auth_headers)
     changed = client.patch(f"/api/v1/instruments/{instrument['id']}",
-                           json={"status": "out_of_service"}, headers=auth_headers)
+                           json={"version": instrument["version"], "status": "out_of_service"},
+                           headers=auth_headers)
     assert changed.status_code == 200, changed.text
     assert changed.json()["status"] == "out_of_service"
     assert changed.json()["calibration_interval_days"] == 365  # not given: unchanged
@@ -152,8 +154,8 @@ def test_an_instrument_out_of_calibration_blocks_the_run_before_it_is_queued(
     good = make_instrument(client, auth_headers)
     bad = make_instrument(client, auth_headers, **changes)
     if status:
-        client.patch(f"/api/v1/instruments/{bad['id']}", json={"status": status},
-                     headers=auth_headers)
+        client.patch(f"/api/v1/instruments/{bad['id']}",
+                     json={"version": bad["version"], "status": status}, headers=auth_headers)
     before = run_count(client, auth_headers)
     refused = client.post("/api/v1/runs", headers=auth_headers, json={
         "coil_system_id": demo_system["id"], **COIL_CONSTANT,
@@ -206,3 +208,47 @@ def test_unknown_instrument_is_404(client, auth_headers):
         assert response.status_code == 404
         assert response.json() == {"detail": "instrument 2147480000 does not exist"}
 
+
+
+def test_concurrent_edits_never_lose_an_update(client, auth_headers):
+    instrument = make_instrument(client, auth_headers)
+    url = f"/api/v1/instruments/{instrument['id']}"
+    # Two people read version 1; the first edit wins, the second is refused, not merged.
+    first = client.patch(url, headers=auth_headers,
+                         json={"version": instrument["version"], "status": "out_of_service"})
+    assert first.status_code == 200 and first.json()["version"] == instrument["version"] + 1
+    second = client.patch(url, headers=auth_headers,
+                          json={"version": instrument["version"], "calibration_interval_days": 30})
+    assert second.status_code == 409
+    assert "changed by someone else since version 1; reload it" in second.json()["detail"]
+    now = client.get(url, headers=auth_headers).json()
+    assert now["status"] == "out_of_service" and now["calibration_interval_days"] == 365
+    # A certificate received moves the due date: that is a change too.
+    assert client.post(f"{url}/certificates", json=certificate(),
+                       headers=auth_headers).status_code == 201
+    stale = client.patch(url, headers=auth_headers,
+                         json={"version": now["version"], "status": "active"})
+    assert stale.status_code == 409
+    missing = client.patch(url, headers=auth_headers, json={"status": "active"})
+    assert missing.status_code == 422 and "version" in missing.json()["detail"]
+
+
+def test_a_write_racing_between_read_and_update_is_refused(client, auth_headers, db_session):
+    """The version check in the UPDATE itself: a copy read before another request's edit
+    cannot overwrite it, even when it passed the service's own check."""
+    from gausslab.errors import Conflict
+    from gausslab.lab import service
+    from gausslab.lab.models import Instrument
+    from gausslab.lab.schemas import InstrumentUpdate
+
+    instrument = make_instrument(client, auth_headers)
+    stale = db_session.get(Instrument, instrument["id"])  # read: version 1
+    assert client.patch(f"/api/v1/instruments/{instrument['id']}", headers=auth_headers,
+                        json={"version": 1, "status": "retired"}).status_code == 200
+    with pytest.raises(Conflict, match="changed by someone else"):
+        service.update_instrument(db_session, instrument["id"],
+                                  InstrumentUpdate(version=1, status="out_of_service"),
+                                  actor=None)
+    db_session.rollback()
+    assert db_session.get(Instrument, instrument["id"]).status == "retired"
+    assert stale is not None

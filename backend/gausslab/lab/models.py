@@ -56,6 +56,10 @@ class Instrument(Base):
     # The due date of the latest calibration; a run may use the instrument up to this day.
     calibration_due: Mapped[date | None] = mapped_column(Date())
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    # Raised by every UPDATE (UPDATE … WHERE version = the one read): a write from a stale
+    # copy fails instead of silently overwriting someone else's change.
+    version: Mapped[int] = mapped_column(default=1, server_default="1")
+    __mapper_args__ = {"version_id_col": version}  # noqa: RUF012 (SQLAlchemy reads it)
 
     certificates: Mapped[list["InstrumentCertificate"]] = relationship(
         back_populates="instrument",

@@ -81,8 +81,10 @@ class InstrumentBase(BaseModel):
 
 
 class InstrumentUpdate(BaseModel):
-    """The fields a technician may change; only those given are changed."""
+    """The fields a technician may change; only those given are changed. ``version`` is the
+    one read: if the instrument changed since, the edit is refused (409), never merged."""
 
+    version: int = Field(ge=1, description="the instrument's version as read")
     status: InstrumentStatus | None = None
     calibration_interval_days: int | None = Field(default=None, ge=1, le=3650)
 
@@ -98,6 +100,7 @@ class InstrumentUpdate(BaseModel):
 class InstrumentRead(InstrumentBase):
     model_config = ConfigDict(from_attributes=True)
     id: int
+    version: int = Field(description="send it back with an edit (PATCH)")
 
 
 class CertificateValue(BaseModel):

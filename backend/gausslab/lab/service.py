@@ -2,6 +2,7 @@ from datetime import date, timedelta
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session, selectinload
+from sqlalchemy.orm.exc import StaleDataError
 
 from gausslab.audit import service as audit
 from gausslab.auth.models import User
@@ -68,13 +69,25 @@ def update_instrument(session: Session, instrument_id: int, data: InstrumentUpda
                       actor: User | None) -> Instrument:
     """Change the fields given (status, interval); audited with their before and after."""
     instrument = get_instrument(session, instrument_id)
-    changes = data.model_dump(exclude_unset=True)
+    if data.version != instrument.version:
+        raise _changed_since(instrument, data.version)
+    changes = data.model_dump(exclude_unset=True, exclude={"version"})
     if changes:
         before = audit.snapshot(instrument, *changes)
         for name, value in changes.items():
             setattr(instrument, name, value)
         audit.record_update(session, actor=actor, entity=instrument, before=before)
+        try:
+            session.flush()  # UPDATE … WHERE version = the one read
+        except StaleDataError:  # changed by another request between our read and write
+            session.rollback()
+            raise _changed_since(instrument, data.version) from None
     return instrument
+
+
+def _changed_since(instrument: Instrument, version: int) -> Conflict:
+    return Conflict(f"version: instrument {instrument.id} was changed by someone else since "
+                    f"version {version}; reload it and apply your change again")
 
 
 def certificates_query(instrument_id: int):

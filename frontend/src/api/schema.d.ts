@@ -1274,6 +1274,11 @@ export interface components {
             serial: string;
             /** @default active */
             status: components["schemas"]["InstrumentStatus"];
+            /**
+             * Version
+             * @description send it back with an edit (PATCH)
+             */
+            version: number;
         };
         /**
          * InstrumentKind
@@ -1303,6 +1308,11 @@ export interface components {
             serial: string;
             /** @default active */
             status: components["schemas"]["InstrumentStatus"];
+            /**
+             * Version
+             * @description send it back with an edit (PATCH)
+             */
+            version: number;
         };
         /**
          * InstrumentStatus
@@ -1311,12 +1321,18 @@ export interface components {
         InstrumentStatus: "active" | "sent_for_calibration" | "out_of_service" | "retired";
         /**
          * InstrumentUpdate
-         * @description The fields a technician may change; only those given are changed.
+         * @description The fields a technician may change; only those given are changed. ``version`` is the
+         *     one read: if the instrument changed since, the edit is refused (409), never merged.
          */
         InstrumentUpdate: {
             /** Calibration Interval Days */
             calibration_interval_days?: number | null;
             status?: components["schemas"]["InstrumentStatus"] | null;
+            /**
+             * Version
+             * @description the instrument's version as read
+             */
+            version: number;
         };
         /**
          * InterlockSettings
