@@ -306,9 +306,9 @@ def _energise(station: Station, run: Run) -> None:
 def _hold(rec: Recorder, clock: Clock, hold_s: float) -> None:
     """Wait ``hold_s`` station seconds, still obeying abort (a pause waits its turn)."""
     until = clock.now() + timedelta(seconds=hold_s)
-    while clock.now() < until:
-        sleep_until(clock, min(until, clock.now() + timedelta(seconds=BATCH_WALL_S
-                                                               * clock.acceleration)))
+    batch = timedelta(seconds=BATCH_WALL_S * clock.acceleration)  # in station time
+    while (now := clock.now()) < until:
+        sleep_until(clock, min(until, now + batch))
         try:
             rec.flush()
         except PauseRequested:

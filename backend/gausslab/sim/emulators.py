@@ -129,6 +129,7 @@ class _Emulator(Faultable):
         self.name = name
         self.pty = PtyPort()
         self._fault: str | None = None
+        self._unplugged = False
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run_logged, name=name, daemon=True)
 
@@ -154,17 +155,28 @@ class _Emulator(Faultable):
     def _run(self) -> None:
         raise NotImplementedError
 
+    def _plugged(self) -> bool:
+        """Handle the ``"disconnect"`` fault (call from the emulator's thread); False while
+        the cable is out.
 
-def unplug(emulator: _Emulator) -> None:
-    """Pull the emulator's cable: close its pty and give it a new one.
+        Pulling the cable closes the pty, so the driver's open port fails with EIO on every
+        read and write, as an unplugged USB serial adapter; a new pty is opened first, so it
+        never gets the old one's name, and clearing the fault plugs the instrument in again
+        on the new ``port``, which the driver must reopen. Swapping in the thread itself
+        means no other thread ever waits on a closed descriptor the OS may reuse.
+        """
+        if self.fault == "disconnect":
+            if not self._unplugged:
+                old, self.pty = self.pty, PtyPort()
+                old.close()
+                self._unplugged = True
+                self._on_unplug()
+            return False
+        self._unplugged = False
+        return True
 
-    The driver's open port then fails with EIO on every read and write, as a
-    USB serial adapter that was unplugged; ``emulator.port`` names the new
-    pty. The new pty is opened before the old one is closed, so it never gets
-    the old one's name. Call from the emulator's thread only.
-    """
-    old, emulator.pty = emulator.pty, PtyPort()
-    old.close()
+    def _on_unplug(self) -> None:
+        """What pulling the cable does to the instrument (default: nothing)."""
 
 
 #: GSM-19 emulator modes, as for the driver
@@ -205,7 +217,6 @@ class GSM19Emulator(_Emulator):
         self.dropped = 0  #: lines dropped because nobody was reading
         self.triggers = 0  #: triggers received (triggered mode)
         self._last_line: bytes | None = None
-        self._unplugged = False
 
     def line(self, t: datetime) -> bytes:
         """Take the reading at ``t`` and format it (exact bytes, CR LF)."""
@@ -223,16 +234,6 @@ class GSM19Emulator(_Emulator):
             return self._last_line
         self._last_line = self.line(t)
         return self._last_line
-
-    def _plugged(self) -> bool:
-        """Handle the ``"disconnect"`` fault; False while the cable is out."""
-        if self.fault == "disconnect":
-            if not self._unplugged:
-                unplug(self)
-                self._unplugged = True
-            return False
-        self._unplugged = False
-        return True
 
     def _send(self, line: bytes) -> None:
         if self.pty.send(line):

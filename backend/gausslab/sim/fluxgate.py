@@ -38,7 +38,7 @@ from scipy.spatial.transform import Rotation
 from gausslab.hardware.clock import AcceleratedClock
 from gausslab.hardware.fluxgate import RANGE_NT, RATE_HZ
 from gausslab.science.magnetometer import non_orthogonality_matrix
-from gausslab.sim.emulators import _Emulator, unplug
+from gausslab.sim.emulators import _Emulator
 from gausslab.sim.world import World
 
 #: the default device under test (a plausible, uncalibrated fluxgate)
@@ -119,7 +119,6 @@ class FluxgateEmulator(_Emulator):
         #: (simulated time, line) of the last lines written
         self.history: deque[tuple[datetime, bytes]] = deque(maxlen=2000)
         self._last_line: bytes | None = None
-        self._unplugged = False
 
     def expected_output_nt(self, field_nt: Sequence[float]) -> np.ndarray:
         """Noise-free, unclipped axis outputs O + S ⊙ (axes·B) for a coil-frame field in nT."""
@@ -142,13 +141,9 @@ class FluxgateEmulator(_Emulator):
     def _run(self) -> None:
         tick = self.clock.now()
         while not self._stop.is_set():
-            if self.fault == "disconnect":
-                if not self._unplugged:
-                    unplug(self)
-                    self._unplugged = True
+            if not self._plugged():
                 self._stop.wait(0.02)
                 continue
-            self._unplugged = False
             wall_lag_s = (self.clock.now() - tick).total_seconds() / self.clock.acceleration
             if wall_lag_s < 0:
                 self._stop.wait(-wall_lag_s)

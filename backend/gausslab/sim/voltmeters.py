@@ -42,7 +42,7 @@ import numpy as np
 
 from gausslab.hardware.clock import Clock
 from gausslab.hardware.prologix import ADDRESSES, ESC
-from gausslab.sim.emulators import Faultable, PtyPort, _Emulator
+from gausslab.sim.emulators import Faultable, _Emulator
 from gausslab.sim.world import World
 
 log = logging.getLogger(__name__)
@@ -78,37 +78,6 @@ def _smallest_range(value: float) -> float | None:
     return next((r for r in RANGES_V if abs(value) <= r * (1 + 1e-9)), None)
 
 
-class _Pluggable(_Emulator):
-    """An emulator whose fault ``"disconnect"`` pulls its cable.
-
-    The emulator's thread closes the pty (the driver's open port then fails
-    with EIO on every read and write) and opens a new one; clearing the fault
-    plugs the instrument in again on the new ``port``, which the driver must
-    reopen. Swapping in the thread itself means no other thread is ever
-    waiting on a closed descriptor, whose number the OS may already reuse.
-    """
-
-    def __init__(self, name: str) -> None:
-        super().__init__(name)
-        self._unplugged = False
-
-    def _plugged(self) -> bool:
-        """Handle the ``"disconnect"`` fault; False while the cable is out."""
-        if self.fault == "disconnect":
-            if not self._unplugged:
-                # The new pty first, so that it never gets the old one's name.
-                old, self.pty = self.pty, PtyPort()
-                old.close()
-                self._unplugged = True
-                self._on_unplug()
-            return False
-        self._unplugged = False
-        return True
-
-    def _on_unplug(self) -> None:
-        """What pulling the cable does to the instrument (default: nothing)."""
-
-
 # -- GPIB ---------------------------------------------------------------------------
 class GpibDevice(Faultable):
     """An instrument on the emulated GPIB bus; the controller's thread calls it."""
@@ -133,7 +102,7 @@ class GpibDevice(Faultable):
         """Selected Device Clear."""
 
 
-class PrologixEmulator(_Pluggable):
+class PrologixEmulator(_Emulator):
     """Prologix GPIB-USB controller on a pty with GPIB ``devices`` by primary address.
 
     ``received`` keeps the raw lines from the host (escapes included, with
@@ -551,7 +520,7 @@ def scpi_header(header: str) -> str:
     return _SYNONYMS.get(short, short)
 
 
-class Agilent34401AEmulator(_Pluggable):
+class Agilent34401AEmulator(_Emulator):
     """Agilent 34401A on RS-232, measuring DC volts over the shunt of coil ``axis``.
 
     Parameters as :class:`HP3458AEmulator` (``shunt_ohm`` default 1 Ω).
