@@ -112,6 +112,9 @@ def test_killed_worker_de_energises_and_the_run_resumes_complete(
         assert run["result"]["details"]["abandoned_steps"] == [
             [s["index"], s["note"]] for s in abandoned
         ]
+    except AssertionError:
+        print("".join(worker.output[-60:]))  # the dedicated station worker's log
+        raise
     finally:
         worker.stop()
 

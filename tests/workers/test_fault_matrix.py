@@ -148,3 +148,18 @@ def test_magnetometer_procedure_records_the_fluxgate_with_the_currents_of_all_ax
     # With the coil system's approximate constants (~4e-5 off) and 90° angles (0.01° off)
     # the device's sensitivities come back to a few 1e-4.
     assert details["sensitivities"] == pytest.approx(full_lab.fluxgate.sensitivity, abs=5e-4)
+
+
+def test_a_run_whose_station_stays_locked_fails_saying_why(db_session, demo_system, full_lab,
+                                                           monkeypatch):
+    from gausslab.runs.station_lock import StationLock
+
+    monkeypatch.setattr(acquisition, "LOCK_WAIT_S", 0.3)
+    run_id = create(db_session, demo_system, full_lab, COIL_CONSTANT)
+    with StationLock(full_lab.name) as other:  # held by someone else all along
+        assert other.held
+        assert acquisition.acquire(session_factory(), run_id, full_lab.open_station) == \
+            RunState.failed
+    _, message = run_state(run_id)
+    assert "stayed busy for 0.3 s" in message and "nothing was energised" in message
+    assert samples(run_id) == 0 and all_off(full_lab)

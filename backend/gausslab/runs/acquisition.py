@@ -364,8 +364,14 @@ def acquire(
         if run is None or run.state != RunState.queued:
             return run.state if run else RunState.failed  # done already, or never was
         with StationLock(run.station, timeout=LOCK_WAIT_S) as lock:
-            if not lock.held:
-                raise RuntimeError(f"station {run.station} is busy: its lock stayed taken")
+            if not lock.held:  # never left queued in silence: the run says why it did not start
+                transition(session, run, RunState.failed,
+                           error=f"station {run.station} stayed busy for {LOCK_WAIT_S:g} s: "
+                                 f"another process holds its lock ({lock.path}); nothing was "
+                                 "energised")
+                run.finished_at = utcnow()
+                session.commit()
+                return run.state
             session.expire_all()
             run = _claim(session, run_id)
             if run is None:

@@ -17,6 +17,23 @@ from typing import Self
 
 from gausslab.settings import get_settings
 
+# Lock files this process has open. A child forked while one is held (Celery's pool
+# replacing a dead process while the guard checks the station) would inherit a copy of the
+# descriptor, and with it the flock, for its whole life: the child closes its copies at once.
+_held_fds: set[int] = set()
+
+
+def _close_inherited_locks() -> None:
+    for fd in _held_fds:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _held_fds.clear()
+
+
+os.register_at_fork(after_in_child=_close_inherited_locks)
+
 
 def lock_path(station: str) -> Path:
     return get_settings().data_dir / "locks" / f"station-{station}.lock"
@@ -43,7 +60,8 @@ class StationLock:
 
     def __enter__(self) -> Self:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        self._fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o644)
+        _held_fds.add(self._fd)
         deadline = time.monotonic() + self.timeout
         while True:
             try:
@@ -63,6 +81,7 @@ class StationLock:
         tb: TracebackType | None,
     ) -> None:
         if self._fd is not None:
+            _held_fds.discard(self._fd)
             os.close(self._fd)  # closing releases the flock
             self._fd = None
         self.held = False
