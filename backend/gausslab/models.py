@@ -2,10 +2,20 @@
 
 from gausslab.audit.models import AuditEvent
 from gausslab.auth.models import User
+from gausslab.budgets.models import BudgetTemplate, RunBudget
 from gausslab.certificates.models import Certificate
 from gausslab.db import Base
-from gausslab.lab.models import CoilAxis, CoilSystem, Instrument
+from gausslab.lab.models import (
+    CoilAxis,
+    CoilParameterSet,
+    CoilSystem,
+    Instrument,
+    InstrumentCertificate,
+    Site,
+    SiteSurvey,
+)
 from gausslab.runs.models import Result, Run, RunStep, Sample
 
-__all__ = ["AuditEvent", "Base", "Certificate", "CoilAxis", "CoilSystem", "Instrument", "Result", "Run",
-           "RunStep", "Sample", "User"]
+__all__ = ["AuditEvent", "Base", "BudgetTemplate", "Certificate", "CoilAxis", "CoilParameterSet",
+           "CoilSystem", "Instrument", "InstrumentCertificate", "Result", "Run", "RunBudget",
+           "RunStep", "Sample", "Site", "SiteSurvey", "User"]

@@ -49,6 +49,8 @@ run_instruments = Table(
     Base.metadata,
     Column("run_id", ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True),
     Column("instrument_id", ForeignKey("instruments.id"), primary_key=True, index=True),
+    # The instrument's calibration certificate in force when the run was created
+    Column("certificate_id", ForeignKey("instrument_certificates.id"), nullable=True),
 )
 
 
@@ -202,6 +204,8 @@ class Result(Base):
     # Everything else the solve reported: per-repetition values, exclusions, n, s, method.
     details: Mapped[dict[str, Any]] = mapped_column(JSON)
     software_version: Mapped[str] = mapped_column(String(40))
+    # The version of the run's uncertainty budget the result was solved with
+    budget_id: Mapped[int | None] = mapped_column(ForeignKey("run_budgets.id"))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
 
     run: Mapped[Run] = relationship(back_populates="result")
