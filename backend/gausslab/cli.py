@@ -146,6 +146,16 @@ def _demo(args: argparse.Namespace) -> None:
                 worker.wait(timeout=30)
 
 
+def _keygen(args: argparse.Namespace) -> None:
+    from gausslab.certificates.signing import generate_key_pem
+
+    # O_EXCL: never overwrite a key that may have signed certificates already
+    fd = os.open(args.out, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "wb") as out:
+        out.write(generate_key_pem())
+    print(f"wrote {args.out}; set GAUSSLAB_SIGNING_KEY_FILE={args.out}")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="gausslab", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
@@ -194,6 +204,11 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["admin", "technician", "reviewer", "signer", "auditor"],
     )
     create.set_defaults(func=_user_create)
+
+    keygen = commands.add_parser("keygen", help="create the Ed25519 key that signs certificates")
+    keygen.add_argument("--out", required=True, type=Path,
+                        help="the PEM file to write (then set GAUSSLAB_SIGNING_KEY_FILE)")
+    keygen.set_defaults(func=_keygen)
 
     commands.add_parser("seed", help="add the demo data").set_defaults(func=_seed)
     commands.add_parser("openapi", help="print the OpenAPI schema").set_defaults(func=_openapi)

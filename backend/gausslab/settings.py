@@ -28,6 +28,11 @@ class Settings(BaseSettings):
     station_name: str = "sim"
     frontend_dist: Path = REPO_ROOT / "frontend" / "dist"
     lab_name: str = "Gausslab Magnetic Calibration Laboratory"
+    lab_address: str = ""  # postal address lines separated by ";" (on every certificate)
+    lab_country: str = "CZ"  # ISO 3166-1 alpha-2, the DCC's country code
+    # PEM (PKCS#8) Ed25519 private key that signs issued certificates (`gausslab keygen`);
+    # demo/test derive one from the secret key instead.
+    signing_key_file: Path | None = None
 
     @model_validator(mode="after")
     def _defaults_and_secret(self) -> "Settings":
