@@ -12,6 +12,7 @@ from gausslab.audit.router import router as audit_router
 from gausslab.auth.router import router as auth_router
 from gausslab.calculate.router import router as calculate_router
 from gausslab.certificates.router import router as certificates_router
+from gausslab.comparisons.router import router as comparisons_router
 from gausslab.deps import SessionDep
 from gausslab.errors import NotFound, document_errors, install_error_handlers
 from gausslab.lab.router import router as lab_router
@@ -81,7 +82,7 @@ def create_app() -> FastAPI:
     document_errors(app)
     document_models(app, MESSAGE_MODELS)
     for router in [_health_router(), auth_router, lab_router, runs_router, live_router,
-                   certificates_router, audit_router, calculate_router]:
+                   certificates_router, comparisons_router, audit_router, calculate_router]:
         app.include_router(router, prefix=API_PREFIX)
     _serve_frontend(app, settings.frontend_dist)
     return app

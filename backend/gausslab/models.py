@@ -4,6 +4,7 @@ from gausslab.audit.models import AuditEvent
 from gausslab.auth.models import User
 from gausslab.budgets.models import BudgetTemplate, RunBudget
 from gausslab.certificates.models import Certificate
+from gausslab.comparisons.models import Comparison, ComparisonEntry
 from gausslab.db import Base
 from gausslab.lab.models import (
     CoilAxis,
@@ -17,5 +18,5 @@ from gausslab.lab.models import (
 from gausslab.runs.models import Result, Run, RunStep, Sample
 
 __all__ = ["AuditEvent", "Base", "BudgetTemplate", "Certificate", "CoilAxis", "CoilParameterSet",
-           "CoilSystem", "Instrument", "InstrumentCertificate", "Result", "Run", "RunBudget",
-           "RunStep", "Sample", "Site", "SiteSurvey", "User"]
+           "CoilSystem", "Comparison", "ComparisonEntry", "Instrument", "InstrumentCertificate",
+           "Result", "Run", "RunBudget", "RunStep", "Sample", "Site", "SiteSurvey", "User"]
