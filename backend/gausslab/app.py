@@ -10,12 +10,15 @@ from sqlalchemy import text
 from gausslab import __version__
 from gausslab.audit.router import router as audit_router
 from gausslab.auth.router import router as auth_router
+from gausslab.budgets.router import router as budgets_router
 from gausslab.calculate.router import router as calculate_router
+from gausslab.certificates.router import public as verification_router
 from gausslab.certificates.router import router as certificates_router
 from gausslab.comparisons.router import router as comparisons_router
 from gausslab.deps import SessionDep
 from gausslab.errors import NotFound, document_errors, install_error_handlers
 from gausslab.lab.router import router as lab_router
+from gausslab.reviews.router import router as reviews_router
 from gausslab.runs.live import MESSAGE_MODELS
 from gausslab.runs.live import router as live_router
 from gausslab.runs.router import router as runs_router
@@ -81,8 +84,9 @@ def create_app() -> FastAPI:
     install_error_handlers(app)
     document_errors(app)
     document_models(app, MESSAGE_MODELS)
-    for router in [_health_router(), auth_router, lab_router, runs_router, live_router,
-                   certificates_router, comparisons_router, audit_router, calculate_router]:
+    for router in [_health_router(), auth_router, lab_router, runs_router, reviews_router,
+                   live_router, budgets_router, certificates_router, comparisons_router,
+                   audit_router, calculate_router, verification_router]:
         app.include_router(router, prefix=API_PREFIX)
     _serve_frontend(app, settings.frontend_dist)
     return app

@@ -13,15 +13,30 @@ Endpoints                                             admin  tech  reviewer  sig
 audit trail, certificates, ``/auth/me``,
 ``/auth/tokens``)
 ``POST /calculate/*`` (stateless, stores nothing)       ✓      ✓      ✓        ✓       ✓
-``POST /coil-systems``, ``/instruments``                ✓      ✓      –        –       –
+``POST /coil-systems``, ``/instruments``,               ✓      ✓      –        –       –
+``/sites``, ``/sites/{id}/surveys``;
+``PATCH /coil-systems/{id}``, ``/sites/{id}``
+``POST /coil-systems/{id}/parameter-sets``,             ✓      –      ✓        ✓       –
+``/coil-systems/{id}/parameter-sets/from-runs``
+``PATCH /instruments/{id}``,                            ✓      ✓      –        –       –
+``POST /instruments/{id}/certificates``,
+``PUT /instruments/{id}/certificates/{id}/file``
 ``POST /runs``, ``/runs/import``,                       ✓      ✓      –        –       –
 ``/runs/{id}/abort|pause|resume``
-``POST /runs/{id}/certificate``                         ✓      ✓      –        ✓       –
+``POST /runs/{id}/submit``, ``/runs/{id}/budget``       ✓      ✓      –        –       –
+(a new budget version, before solving)
+``POST /budget-templates`` (a new version)              ✓      –      ✓        ✓       –
+``POST /runs/{id}/approve|return`` (not one's own)      ✓      –      ✓        ✓       –
+``POST /runs/{id}/certificate``,                        ✓      –      –        ✓       –
+``/certificates/{id}/amend|revoke``
+``POST /comparisons``, ``/comparisons/{id}/entries``,   ✓      ✓      –        –       –
+``/comparisons/{id}/import``
 ``POST /auth/tokens``, ``/auth/tokens/{id}/revoke``     ✓      ✓      ✓        ✓       –
 ====================================================  =====  ====  ========  ======  =======
 
 Public (no credential): ``GET /health``, ``POST /auth/token`` (login, throttled),
-``/docs``, ``/api/v1/openapi.json`` and the built frontend.
+``/verify`` (certificate verification: by number, by file, the public key), ``/docs``,
+``/api/v1/openapi.json`` and the built frontend.
 """
 
 from collections.abc import Iterator
@@ -47,7 +62,10 @@ def get_session() -> Iterator[Session]:
         yield session
 
 
-SessionDep = Annotated[Session, Depends(get_session)]
+# scope="function": commit before the response is sent. With the default ("request") the
+# commit ran after it, so a client reading right after a 201 could miss the write (or get a
+# 404 for the record just created), and a failed commit still looked like a success.
+SessionDep = Annotated[Session, Depends(get_session, scope="function")]
 
 
 def get_current_user(session: SessionDep, token: Annotated[str, Depends(oauth2_scheme)]) -> User:
@@ -79,5 +97,7 @@ def require_roles(*roles: Role):
 
 
 Operator = Annotated[User, Depends(require_roles(Role.technician))]
+# Approval acts (a second person signs off a result): admin, reviewer, signer.
+Reviewer = Annotated[User, Depends(require_roles(Role.reviewer, Role.signer))]
 # Any role that may write (not auditor): for a user's own credentials.
 Writer = Annotated[User, Depends(require_roles(Role.technician, Role.reviewer, Role.signer))]

@@ -29,6 +29,10 @@ class Invalid(ValueError):
     """The request is well-formed but cannot be carried out as asked (422)."""
 
 
+class TooLarge(ValueError):
+    """An uploaded document is larger than may be stored (413)."""
+
+
 def _json_safe(value: Any) -> Any:
     """Echoed input may hold NaN or ±inf, which JSON cannot carry: say them as text."""
     if isinstance(value, float) and not math.isfinite(value):
@@ -54,6 +58,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(NotFound, handler(status.HTTP_404_NOT_FOUND))
     app.add_exception_handler(Conflict, handler(status.HTTP_409_CONFLICT))
     app.add_exception_handler(Invalid, handler(status.HTTP_422_UNPROCESSABLE_CONTENT))
+    app.add_exception_handler(TooLarge, handler(status.HTTP_413_CONTENT_TOO_LARGE))
 
     @app.exception_handler(RequestValidationError)
     async def validation(_: Request, exc: RequestValidationError) -> JSONResponse:

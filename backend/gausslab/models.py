@@ -3,7 +3,7 @@
 from gausslab.audit.models import AuditEvent
 from gausslab.auth.models import User
 from gausslab.budgets.models import BudgetTemplate, RunBudget
-from gausslab.certificates.models import Certificate
+from gausslab.certificates.models import Certificate, CertificateRevocation
 from gausslab.comparisons.models import Comparison, ComparisonEntry
 from gausslab.db import Base
 from gausslab.lab.models import (
@@ -15,8 +15,9 @@ from gausslab.lab.models import (
     Site,
     SiteSurvey,
 )
+from gausslab.reviews.models import RunReview
 from gausslab.runs.models import Result, Run, RunStep, Sample
 
-__all__ = ["AuditEvent", "Base", "BudgetTemplate", "Certificate", "CoilAxis", "CoilParameterSet",
+__all__ = ["AuditEvent", "Base", "BudgetTemplate", "Certificate", "CertificateRevocation", "CoilAxis", "CoilParameterSet",
            "CoilSystem", "Comparison", "ComparisonEntry", "Instrument", "InstrumentCertificate",
-           "Result", "Run", "RunBudget", "RunStep", "Sample", "Site", "SiteSurvey", "User"]
+           "Result", "Run", "RunBudget", "RunReview", "RunStep", "Sample", "Site", "SiteSurvey", "User"]

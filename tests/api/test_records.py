@@ -9,6 +9,7 @@ from datetime import UTC, datetime, timedelta
 
 import numpy as np
 import pytest
+from sqlalchemy import select
 
 from tests.api.test_lab import coil_system_body
 from tests.helpers import wait_for
@@ -556,7 +557,11 @@ def test_imported_ptb_record_solves_to_the_coil_constant(client, auth_headers, s
     assert result["details"]["n"] == repetitions and result["details"]["excluded"] == []
     # 0.05 nT noise, 0.01 nT resolution and 1 µV on ~1 V: the constant to about 1 ppm.
     assert result["value"] == pytest.approx(S_X, abs=0.05)
-    assert 0 < result["standard_uncertainty"] < 0.1
+    assert 0 < result["details"]["type_a"]["standard_uncertainty"] < 0.1
+    # u is the GUM budget: an import binds no instruments, so its type B rows are the
+    # template's defaults (tests/api/test_budgets.py checks them against the instruments').
+    assert result["standard_uncertainty"] == pytest.approx(
+        result["details"]["budget"]["combined_standard_uncertainty"])
 
 
 def test_export_streams_in_chunks(db_session, long_record):
@@ -609,3 +614,74 @@ def test_portable_path_on_sqlite(tmp_path, monkeypatch):
         with pytest.raises(ValueError, match="row 0: time"):
             write_samples(session, run_id, [SampleRow(datetime(2026, 1, 1), "x", 1.0)])
     engine.dispose()
+
+
+def test_the_magnetometer_record_exports_as_iaga2002_and_reads_back(client, auth_headers,
+                                                                    db_session, long_record):
+    from gausslab.runs.models import Sample
+    from gausslab.runs.records import parse_iaga2002
+
+    run_id, _, _ = long_record
+    response = client.get(f"/api/v1/runs/{run_id}/record.iaga2002", headers=auth_headers)
+    assert response.status_code == 200, response.text
+    assert f'filename="run-{run_id}.sec"' in response.headers["content-disposition"]
+    body = response.text
+    header, data = body.split("DATE ", 1)
+    assert all(len(line) == 70 and line.endswith("|") for line in header.splitlines())
+    assert len(("DATE " + data).splitlines()[0]) == 70
+    parsed = parse_iaga2002(body, name="export.sec")
+    stored = db_session.execute(
+        select(Sample.time, Sample.value).where(Sample.run_id == run_id,
+                                                Sample.channel == "field_nt")
+        .order_by(Sample.time)).all()
+    assert list(parsed.channels) == ["field_nt"]
+    assert len(parsed.time_us) == len(stored)
+    epoch = datetime(1970, 1, 1, tzinfo=UTC)
+    expected_us = [(t - epoch) // timedelta(milliseconds=1) * 1000 for t, _ in stored]  # ms
+    assert parsed.time_us.tolist() == expected_us
+    assert np.abs(parsed.channels["field_nt"] - [v for _, v in stored]).max() <= 0.005 + 1e-9
+
+
+def test_an_iaga2002_export_needs_a_magnetometer_record(client, auth_headers, db_session):
+    run_id = empty_run(db_session)
+    response = client.get(f"/api/v1/runs/{run_id}/record.iaga2002", headers=auth_headers)
+    assert response.status_code == 422
+    assert "no magnetometer record" in response.json()["detail"]
+
+
+def test_an_import_binds_the_instruments_calibrated_over_the_record(client, auth_headers, system):
+    """The instruments of an imported record are checked against the record's dates, not
+    today's, and the run records the certificate in force then."""
+    def instrument(calibrated: str, due: str) -> dict:
+        created = client.post("/api/v1/instruments", headers=auth_headers, json={
+            "kind": "voltmeter", "make": "Agilent", "model": "3458A",
+            "serial": f"IMP-{secrets.token_hex(4)}", "calibration_interval_days": 365})
+        assert created.status_code == 201, created.text
+        added = client.post(f"/api/v1/instruments/{created.json()['id']}/certificates",
+                            headers=auth_headers, json={
+                                "issuer": "PTB", "certificate_number": secrets.token_hex(5),
+                                "calibration_date": calibrated, "due_date": due})
+        assert added.status_code == 201, added.text
+        return created.json() | {"certificate": added.json()}
+
+    good = instrument("2026-06-01", "2027-06-01")
+    lapsed = instrument("2025-11-01", "2026-12-01")  # due before the record (13 Dec 2026)
+    _, mag, volt = good_logs()
+
+    def post(ids):
+        return client.post(
+            "/api/v1/runs/import", headers=auth_headers,
+            data={"coil_system_id": str(system["id"]), "axis": "X", "current_a": str(CURRENT),
+                  "shunt_ohm": str(R_SHUNT), "instrument_ids": [str(i) for i in ids]},
+            files=[("files", ("mag.sec", mag.encode(), "text/plain")),
+                   ("files", ("volt.csv", volt.encode(), "text/plain"))])
+
+    refused = post([good["id"], lapsed["id"]])
+    assert refused.status_code == 422
+    assert "was due for calibration on 2026-12-01, before the record ended (2026-12-13)" in (
+        refused.json()["detail"])
+    done = post([good["id"]])
+    assert done.status_code == 201, done.text
+    [used] = done.json()["instruments"]
+    assert used["id"] == good["id"]
+    assert used["certificate_in_force"]["id"] == good["certificate"]["id"]

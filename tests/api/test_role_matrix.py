@@ -17,6 +17,8 @@ from tests.helpers import bearer, make_user
 ROLES = ("admin", "technician", "reviewer", "signer", "auditor")
 EVERYONE_BUT_AUDITOR = {"admin", "technician", "reviewer", "signer"}
 OPERATORS = {"admin", "technician"}
+REVIEWERS = {"admin", "reviewer", "signer"}  # approval acts
+SIGNERS = {"admin", "signer"}  # issue, amend, revoke certificates
 
 # No credential needed: health, login, the OpenAPI document and its viewers, the frontend.
 PUBLIC = {
@@ -26,6 +28,9 @@ PUBLIC = {
     ("GET", "/docs"),
     ("GET", "/docs/oauth2-redirect"),
     ("GET", "/redoc"),
+    ("GET", "/api/v1/verify/public-key"),  # anyone may verify a certificate
+    ("GET", "/api/v1/verify/{number}"),
+    ("POST", "/api/v1/verify"),
     ("GET", "/{path}"),  # the built single-page app (present once the frontend is built)
 }
 PUBLIC_MOUNTS = {"/assets"}  # static files of the built frontend
@@ -43,15 +48,32 @@ WRITES = {
     ("POST", "/api/v1/auth/tokens"): EVERYONE_BUT_AUDITOR,
     ("POST", "/api/v1/auth/tokens/{token_id}/revoke"): EVERYONE_BUT_AUDITOR,
     ("POST", "/api/v1/coil-systems"): OPERATORS,
+    ("PATCH", "/api/v1/coil-systems/{coil_system_id}"): OPERATORS,
+    ("POST", "/api/v1/coil-systems/{coil_system_id}/parameter-sets"): REVIEWERS,
+    ("POST", "/api/v1/coil-systems/{coil_system_id}/parameter-sets/from-runs"): REVIEWERS,
+    ("POST", "/api/v1/sites"): OPERATORS,
+    ("PATCH", "/api/v1/sites/{site_id}"): OPERATORS,
+    ("POST", "/api/v1/sites/{site_id}/surveys"): OPERATORS,
     ("POST", "/api/v1/instruments"): OPERATORS,
     ("PATCH", "/api/v1/instruments/{instrument_id}"): OPERATORS,
     ("POST", "/api/v1/instruments/{instrument_id}/certificates"): OPERATORS,
+    ("PUT", "/api/v1/instruments/{instrument_id}/certificates/{certificate_id}/file"): OPERATORS,
     ("POST", "/api/v1/runs"): OPERATORS,
     ("POST", "/api/v1/runs/import"): OPERATORS,
     ("POST", "/api/v1/runs/{run_id}/abort"): OPERATORS,
     ("POST", "/api/v1/runs/{run_id}/pause"): OPERATORS,
     ("POST", "/api/v1/runs/{run_id}/resume"): OPERATORS,
-    ("POST", "/api/v1/runs/{run_id}/certificate"): OPERATORS | {"signer"},
+    ("POST", "/api/v1/runs/{run_id}/submit"): OPERATORS,
+    ("POST", "/api/v1/runs/{run_id}/budget"): OPERATORS,
+    ("POST", "/api/v1/budget-templates"): REVIEWERS,
+    ("POST", "/api/v1/runs/{run_id}/approve"): REVIEWERS,
+    ("POST", "/api/v1/runs/{run_id}/return"): REVIEWERS,
+    ("POST", "/api/v1/runs/{run_id}/certificate"): SIGNERS,
+    ("POST", "/api/v1/certificates/{certificate_id}/amend"): SIGNERS,
+    ("POST", "/api/v1/certificates/{certificate_id}/revoke"): SIGNERS,
+    ("POST", "/api/v1/comparisons"): OPERATORS,
+    ("POST", "/api/v1/comparisons/{comparison_id}/entries"): OPERATORS,
+    ("POST", "/api/v1/comparisons/{comparison_id}/import"): OPERATORS,
 }
 
 MISSING_ID = "2147480000"  # names no record: allowed calls end in 404/422, never a change
@@ -134,8 +156,12 @@ def test_each_role_gets_what_the_matrix_says(client, credentials, route):
 
 
 def test_public_routes_need_no_credential(client):
-    for route in sorted(PUBLIC & ROUTES - {("POST", "/api/v1/auth/token"), ("GET", "/{path}")}):
+    for route in sorted(PUBLIC & ROUTES - {("POST", "/api/v1/auth/token"), ("GET", "/{path}"),
+                                           ("POST", "/api/v1/verify")}):
         assert call(client, route).status_code == 200, route
+    # without the file to verify: the server says what is missing, never asks who you are
+    missing_file = call(client, ("POST", "/api/v1/verify"))
+    assert missing_file.status_code == 422 and "file" in missing_file.text
 
 
 def test_no_guard_admits_an_auditor():

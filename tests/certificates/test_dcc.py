@@ -27,7 +27,7 @@ DOCUMENT = CertificateDocument(
     item_identification="B1-X",
     item_manufacturer="Braunbek Coils",
     method="Scalar calibration of the coil constant with an Overhauser magnetometer",
-    method_reference="Zikmund, PhD thesis, eq. 20",
+    method_reference="thesis eq. 20",
     performed_from=datetime(2026, 12, 1, 8, tzinfo=UTC),
     performed_to=datetime(2026, 12, 2, 9, tzinfo=UTC),
     issued_at=datetime(2026, 12, 3, 10, tzinfo=UTC),

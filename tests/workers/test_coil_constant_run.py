@@ -2,13 +2,15 @@
 virtual lab over ptys → PostgreSQL → solve → certificate."""
 
 import io
+import math
 
 import pytest
 from pypdf import PdfReader
 
 from gausslab.certificates.rounding import reported
+from gausslab.science.gum import certificate_coverage_factor
 from gausslab.sim.world import TRUE_CONSTANTS_NT_PER_A
-from tests.helpers import wait_for
+from tests.helpers import bearer, make_user, wait_for
 from tests.workers.runs import all_samples, start_run, wait_finished
 
 
@@ -33,20 +35,36 @@ def test_run_is_acquired_solved_and_certified(client, auth_headers, demo_system,
     assert result["unit"] == "nT/A" and result["details"]["n"] == 6
     # The virtual lab's true constant, recovered to its noise (0.05 nT on ~50 µT).
     assert result["value"] == pytest.approx(TRUE_CONSTANTS_NT_PER_A["X"], rel=2e-5)
-    # Six repetitions are few: k comes from the t-distribution (ν ≤ 5 gives k ≥ 2.65).
+    # u is the GUM budget: the type A of six repetitions (to the virtual lab's noise) and the
+    # type B rows of the run's budget (no instruments bound: the template's defaults, the
+    # current source's readback dominating); k from the effective degrees of freedom.
+    details = result["details"]
+    type_a = details["type_a"]["standard_uncertainty"]
+    assert 0 < type_a < 1.0
+    assert result["standard_uncertainty"] == pytest.approx(
+        details["budget"]["combined_standard_uncertainty"])
+    assert result["standard_uncertainty"] > type_a
     k = result["coverage_factor"]
-    assert k >= 2.65 and "t-distribution" in result["details"]["coverage"]
+    assert k == certificate_coverage_factor(
+        degrees_of_freedom=details["degrees_of_freedom"] or math.inf).k
     assert result["expanded_uncertainty"] == pytest.approx(k * result["standard_uncertainty"])
-    assert 0 < result["standard_uncertainty"] < 1.0
+    assert result["budget_id"] == details["budget"]["budget_id"]
+    assert details["monte_carlo"]["trials"] == 200_000
 
     # The coils are left de-energised.
     source = virtual_lab.current_sources["X"]
     assert source.setpoint_a == 0.0 and source.output_on is False
 
-    issued = client.post(f"/api/v1/runs/{run['id']}/certificate", headers=auth_headers)
+    # Four eyes: the operator submits, a reviewer approves, a signer issues.
+    reviewer, signer = (bearer(client, *make_user(role)) for role in ("reviewer", "signer"))
+    submitted = client.post(f"/api/v1/runs/{run['id']}/submit", json={}, headers=auth_headers)
+    assert submitted.status_code == 200, submitted.text
+    approved = client.post(f"/api/v1/runs/{run['id']}/approve", json={}, headers=reviewer)
+    assert approved.status_code == 200, approved.text
+    issued = client.post(f"/api/v1/runs/{run['id']}/certificate", headers=signer)
     assert issued.status_code == 200, issued.text
     certificate = issued.json()
-    again = client.post(f"/api/v1/runs/{run['id']}/certificate", headers=auth_headers).json()
+    again = client.post(f"/api/v1/runs/{run['id']}/certificate", headers=signer).json()
     assert again == certificate  # issued once
     pdf = client.get(f"/api/v1/certificates/{certificate['id']}/pdf", headers=auth_headers)
     assert pdf.headers["content-type"] == "application/pdf"

@@ -154,12 +154,19 @@ def test_orthogonality_recovers_the_true_angle(db_session, calibrated):
     details = result.details
     assert details["n"] == 8 and details["excluded"] == []
     assert "s/sqrt(n_eff)" in details["uncertainty_basis"]
-    u = result.standard_uncertainty
-    assert 0 < u < 0.005
-    assert abs(result.value - truth) < 3 * u
+    # u combines the type A scatter of the repetitions with the type B rows of the run's
+    # budget (here the template defaults: the current source's ±(300 ppm + 100 ppm of 1 A)
+    # readback dominates); the type A part alone is what u was before the budget.
+    u, u_a = result.standard_uncertainty, details["type_a"]["standard_uncertainty"]
+    assert 0 < u_a < 0.005 and details["type_a"]["degrees_of_freedom"] == pytest.approx(
+        details["n_effective"] - 1)
+    assert u_a < u < 0.02
+    assert abs(result.value - truth) < 3 * u_a
     assert result.value == pytest.approx(np.mean(details["per_repetition_deg"]))
     assert result.expanded_uncertainty == pytest.approx(result.coverage_factor * u)
-    assert "t-distribution" in details["coverage"]  # eight repetitions: k from t
+    # type B (infinite degrees of freedom) dominates: ν_eff is large, k = 2
+    assert details["degrees_of_freedom"] > 50 and result.coverage_factor == 2.0
+    assert details["coverage"].startswith("k = 2 (normal distribution")
     # The ambient direction in the frame of the two axes (|δ| out of their plane).
     elevation, azimuth = ambient_in_frame(world, T0 + timedelta(minutes=3))
     assert details["ambient_elevation_deg"] == pytest.approx(elevation, abs=0.01)
@@ -200,9 +207,13 @@ def test_orthogonality_single_repetition_uses_the_fit_covariance(db_session):
     result = run.result
     assert result.details["n"] == 1
     assert "Levenberg–Marquardt covariance" in result.details["uncertainty_basis"]
-    # Four combinations, three unknowns: one degree of freedom, k from t.
-    assert result.details["degrees_of_freedom"] == 1
-    assert 0 < result.standard_uncertainty < 0.01
+    # Four combinations, three unknowns: the type A part has one degree of freedom; the
+    # type B rows of the budget raise ν_eff (Welch–Satterthwaite) and u.
+    type_a = result.details["type_a"]
+    assert type_a["degrees_of_freedom"] == 1
+    assert 0 < type_a["standard_uncertainty"] < 0.01
+    assert result.details["degrees_of_freedom"] > 1
+    assert type_a["standard_uncertainty"] < result.standard_uncertainty < 0.03
     assert abs(result.value - 89.988) < 3 * result.standard_uncertainty
 
 
@@ -390,6 +401,10 @@ def test_orthogonality_run_end_to_end(client, auth_headers, demo_system, celery_
     # by the four polarity combinations): a few 1e-4°.
     assert abs(result["value"] - truth) < 0.05
     assert abs(result["value"] - truth) < 0.002
-    assert 0 < result["standard_uncertainty"] < 0.002
+    # the type A part (the scatter of the repetitions); u adds the budget's type B rows
+    type_a = result["details"]["type_a"]["standard_uncertainty"]
+    assert 0 < type_a < 0.002
+    assert type_a < result["standard_uncertainty"] < 0.02
+    assert result["budget_id"] is not None and result["details"]["monte_carlo"]["trials"] > 0
     source = virtual_lab.current_sources["Y"]
     assert source.setpoint_a == 0.0 and source.output_on is False

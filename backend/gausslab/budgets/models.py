@@ -32,6 +32,10 @@ class BudgetTemplate(Base):
 
     created_by: Mapped[User | None] = relationship()
 
+    @property
+    def created_by_email(self) -> str | None:
+        return self.created_by.email if self.created_by is not None else None
+
 
 class RunBudget(Base):
     """One version of a run's budget: the template's rows with values resolved from the
@@ -51,3 +55,11 @@ class RunBudget(Base):
 
     template: Mapped[BudgetTemplate | None] = relationship()
     created_by: Mapped[User | None] = relationship()
+
+    @property
+    def created_by_email(self) -> str | None:
+        return self.created_by.email if self.created_by is not None else None
+
+    @property
+    def template_version(self) -> int | None:
+        return self.template.version if self.template is not None else None

@@ -74,11 +74,16 @@ class Condition:
 
 
 @dataclass(frozen=True)
-class Figure:
-    """An embedded figure (PNG) with its caption."""
+class RepetitionFigure:
+    """Per-repetition values over time with their mean and its ±U band (thesis Figs 20,
+    21, 24–26), drawn into the PDF."""
 
     caption: str
-    png: bytes
+    y_label: str
+    time_s: tuple[float, ...]  # of each repetition, from the start of the record
+    values: tuple[float, ...]
+    mean: float
+    expanded_uncertainty: float
 
 
 @dataclass(frozen=True)
@@ -101,7 +106,7 @@ class CertificateDocument:
     conditions: tuple[Condition, ...]
     standards: tuple[Standard, ...]
     details: tuple[tuple[str, str], ...] = ()  # further label/value lines (n, s, exclusions)
-    figures: tuple[Figure, ...] = ()
+    figures: tuple[RepetitionFigure, ...] = ()
     replaces: str | None = None  # the number of the certificate this one amends
     amendment_reason: str | None = None
     software_version: str = ""

@@ -29,6 +29,27 @@ class Site(Base):
         order_by=lambda: [SiteSurvey.measured_at.desc(), SiteSurvey.id.desc()],
     )
 
+    @property
+    def ambient(self) -> dict[str, Any] | None:
+        """The newest known value of each surveyed quantity (each may come from a different
+        survey) and ``measured_at``, the newest of those surveys; None without surveys."""
+        values: dict[str, Any] = {}
+        times = []
+        for survey in self.surveys:  # newest first
+            for name in SURVEY_QUANTITIES:
+                if name not in values and getattr(survey, name) is not None:
+                    values[name] = getattr(survey, name)
+                    times.append(survey.measured_at)
+        if not values:
+            return None
+        return {name: values.get(name) for name in SURVEY_QUANTITIES} | {
+            "measured_at": max(times)}
+
+
+#: the quantities a survey may carry
+SURVEY_QUANTITIES = ("magnitude_nt", "inclination_deg", "declination_deg",
+                     "noise_peak_to_peak_nt")
+
 
 class SiteSurvey(Base):
     """The ambient field at a site at one time: entered (e.g. from an observatory) or from an
@@ -75,6 +96,10 @@ class CoilSystem(Base):
     parameter_sets: Mapped[list["CoilParameterSet"]] = relationship(
         back_populates="coil_system", order_by="CoilParameterSet.version", viewonly=True
     )
+
+    @property
+    def site_name(self) -> str | None:
+        return self.site.name if self.site is not None else None
 
     def axis(self, name: str) -> "CoilAxis | None":
         return next((a for a in self.axes if a.name == name), None)
@@ -189,3 +214,7 @@ class CoilParameterSet(Base):
 
     coil_system: Mapped[CoilSystem] = relationship(back_populates="parameter_sets")
     approved_by: Mapped[User | None] = relationship()
+
+    @property
+    def approved_by_email(self) -> str | None:
+        return self.approved_by.email if self.approved_by is not None else None

@@ -35,7 +35,7 @@ router = APIRouter(prefix="/runs", tags=["runs"])
 
 POLL_S = 0.5
 #: states in which nothing more happens without a person acting: the stream ends
-SETTLED = {RunState.solved, RunState.reviewed, RunState.approved, RunState.aborted,
+SETTLED = {RunState.solved, RunState.submitted, RunState.approved, RunState.aborted,
            RunState.failed, RunState.draft}
 
 

@@ -19,7 +19,7 @@ from sqlalchemy.orm import Mapped, mapped_column, relationship
 
 from gausslab.auth.models import User
 from gausslab.db import Base, UTCDateTime, utcnow
-from gausslab.lab.models import CoilAxis, CoilSystem, Instrument
+from gausslab.lab.models import CoilAxis, CoilSystem, Instrument, InstrumentCertificate
 
 
 class RunState(StrEnum):
@@ -30,7 +30,7 @@ class RunState(StrEnum):
     acquired = "acquired"
     solving = "solving"
     solved = "solved"
-    reviewed = "reviewed"
+    submitted = "submitted"  # awaiting review by a second person
     approved = "approved"
     aborted = "aborted"
     failed = "failed"
@@ -87,6 +87,10 @@ class Run(Base):
     operator: Mapped[User] = relationship()
     instruments: Mapped[list[Instrument]] = relationship(
         secondary=run_instruments, order_by=Instrument.id
+    )
+    # Each instrument's certificate in force when the run was created (run_instruments)
+    certificates_in_force: Mapped[list[InstrumentCertificate]] = relationship(
+        secondary=run_instruments, order_by=InstrumentCertificate.instrument_id, viewonly=True
     )
     steps: Mapped[list["RunStep"]] = relationship(order_by="RunStep.index")
     events: Mapped[list["RunEvent"]] = relationship(order_by="RunEvent.id", viewonly=True)
@@ -209,6 +213,12 @@ class Result(Base):
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
 
     run: Mapped[Run] = relationship(back_populates="result")
-    certificate: Mapped["Certificate | None"] = relationship(  # noqa: F821 (certificates)
-        back_populates="result", viewonly=True
+    # Issued for this result, oldest first: the first and its amendments
+    certificates: Mapped[list["Certificate"]] = relationship(  # noqa: F821 (certificates)
+        back_populates="result", viewonly=True, order_by="Certificate.id"
     )
+
+    @property
+    def certificate(self):
+        """The certificate in force: the newest of the chain of amendments, or None."""
+        return self.certificates[-1] if self.certificates else None

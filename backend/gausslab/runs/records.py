@@ -51,10 +51,12 @@ from gausslab.audit import service as audit
 from gausslab.auth.models import User
 from gausslab.db import session_factory
 from gausslab.errors import Invalid, NotFound
+from gausslab.lab import service as lab_service
 from gausslab.lab.models import CoilSystem
 from gausslab.runs import rollups
 from gausslab.runs.models import Procedure, Run, RunState, RunStep, Sample, StepStatus
 from gausslab.runs.schemas import RecordImportForm
+from gausslab.runs.service import instruments_calibrated_during
 from gausslab.science.timerecords import detect_current_steps, merge_records
 
 EPOCH = datetime(1970, 1, 1, tzinfo=UTC)
@@ -502,6 +504,78 @@ def stream_record_csv(run_id: int) -> Iterator[str]:
         yield from record_csv(session, run_id)
 
 
+#: the IAGA-2002 element of each channel it can carry, in the column order of the format
+IAGA_COLUMNS = (("X", "x_nt"), ("Y", "y_nt"), ("Z", "z_nt"), ("F", "field_nt"))
+IAGA_CODE = "GLB"  # no observatory code: Gausslab's own
+
+
+def _iaga_header(label: str, value: str) -> str:
+    return f" {label:<23}{value:<45}|\n"  # 70 columns, the last one "|"
+
+
+def record_iaga2002(session: Session, run_id: int, *, station: str,
+                    chunk_rows: int = 5000) -> Iterator[str]:
+    """The run's magnetometer record (total field F, and X, Y, Z when it has them) as
+    IAGA-2002 text chunks: 70-column header records, then one data record per reading,
+    99999.00 where an element was not read at that instant. Readings are at full
+    precision to 0.01 nT, as the format's F9.2 allows; :func:`parse_iaga2002` reads it back.
+    """
+    present = set(run_channels(session, run_id))
+    elements = [(e, c) for e, c in IAGA_COLUMNS if c in present]
+    if not any(c == "field_nt" for _, c in elements):
+        raise ValueError(f"run {run_id} has no magnetometer record (field_nt) to export")
+    yield "".join([
+        _iaga_header("Format", "IAGA-2002"),
+        _iaga_header("Source of Data", "Gausslab"),
+        _iaga_header("Station Name", station[:45]),
+        _iaga_header("IAGA Code", IAGA_CODE),
+        _iaga_header("Geodetic Latitude", "999.000"),
+        _iaga_header("Geodetic Longitude", "999.000"),
+        _iaga_header("Elevation", "9999"),
+        _iaga_header("Reported", "".join(e for e, _ in elements).ljust(4, "N")),
+        _iaga_header("Sensor Orientation", "".join(e for e, _ in elements)),
+        _iaga_header("Digital Sampling", "as recorded"),
+        _iaga_header("Data Interval Type", "as recorded (not filtered)"),
+        _iaga_header("Data Type", "variation"),
+        _iaga_header("# Gausslab run", str(run_id)),
+        ("DATE       TIME         DOY     "
+         + "".join(f"{IAGA_CODE}{e}      " for e, _ in elements)).rstrip().ljust(69) + "|\n",
+    ])
+    column = {c: i for i, (_, c) in enumerate(elements)}
+    rows = session.execute(
+        select(Sample.time, Sample.channel, Sample.value)
+        .where(Sample.run_id == run_id, Sample.channel.in_(list(column)))
+        .order_by(Sample.time, Sample.channel, Sample.id).execution_options(yield_per=chunk_rows))
+    lines: list[str] = []
+    current_time, cells = None, None
+
+    def line() -> str:
+        t = current_time.astimezone(UTC)
+        stamp = t.strftime("%Y-%m-%d %H:%M:%S.") + f"{t.microsecond // 1000:03d}"
+        return (f"{stamp} {t.timetuple().tm_yday:03d}   "
+                + " ".join(f"{v:9.2f}" for v in cells) + "\n")
+
+    for time, channel, value in rows:
+        i = column[channel]
+        if time != current_time or cells[i] != 99999.0:
+            if cells is not None:
+                lines.append(line())
+                if len(lines) >= chunk_rows:
+                    yield "".join(lines)
+                    lines = []
+            current_time, cells = time, [99999.0] * len(elements)
+        cells[i] = float(value)
+    if cells is not None:
+        lines.append(line())
+    if lines:
+        yield "".join(lines)
+
+
+def stream_record_iaga2002(run_id: int, *, station: str) -> Iterator[str]:
+    with session_factory()() as session:
+        yield from record_iaga2002(session, run_id, station=station)
+
+
 # --- parsing imported files --------------------------------------------------------------
 
 
@@ -926,13 +1000,16 @@ def import_coil_constant_run(
     expected = sum(int(np.count_nonzero(~np.isnan(v))) for v in channels.values())
     parameters["import"]["samples"] = expected
     times = [_from_us(t) for t in time_us.tolist()]
+    instruments = instruments_calibrated_during(session, data.instrument_ids,
+                                                first=times[0].date(), last=times[-1].date())
     run = Run(
         procedure=Procedure.coil_constant, state=RunState.acquired, coil_system=coil_system,
         axis=axis, operator=operator, station=IMPORT_STATION, parameters=parameters,
-        progress=1.0, started_at=times[0], finished_at=times[-1],
+        progress=1.0, started_at=times[0], finished_at=times[-1], instruments=instruments,
     )
     session.add(run)
     session.flush()
+    in_force = lab_service.record_certificates_in_force(session, run, on=times[0].date())
     session.add_all(
         RunStep(run_id=run.id, index=k, repetition=int(rep), commanded_current_a=float(level),
                 started_at=_from_us(a), ended_at=_from_us(b), status=StepStatus.complete,
@@ -960,6 +1037,7 @@ def import_coil_constant_run(
     audit.record(session, actor=operator, action="import", entity=run, changes={
         "state": RunState.acquired.value, "procedure": run.procedure,
         "coil_system_id": coil_system.id, "axis": axis.name, "samples": written,
+        "instrument_ids": [i.id for i in instruments], "certificate_ids": in_force,
         "steps": len(steps.level_a),
         "files": [{k: f[k] for k in ("name", "format", "sha256", "readings")}
                   for f in parameters["import"]["files"]],

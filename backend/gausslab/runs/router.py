@@ -5,6 +5,7 @@ from fastapi import APIRouter, File, Form, Query, UploadFile, status
 from fastapi.responses import StreamingResponse
 
 from gausslab.deps import CurrentUser, Operator, SessionDep
+from gausslab.errors import Invalid
 from gausslab.pagination import Page, Paging, paginate
 from gausslab.runs import records, service
 from gausslab.runs.schemas import (
@@ -154,3 +155,21 @@ def get_record_csv(session: SessionDep, _: CurrentUser, run_id: int) -> Streamin
     return StreamingResponse(
         records.stream_record_csv(run_id), media_type="text/csv",
         headers={"Content-Disposition": f'attachment; filename="run-{run_id}-record.csv"'})
+
+
+@router.get(
+    "/{run_id}/record.iaga2002",
+    response_class=StreamingResponse,
+    responses={200: {"content": {"text/plain": {}},
+                     "description": "the magnetometer record in IAGA-2002"}},
+)
+def get_record_iaga2002(session: SessionDep, _: CurrentUser, run_id: int) -> StreamingResponse:
+    """The magnetometer record (F; X, Y, Z when recorded) in the INTERMAGNET exchange
+    format IAGA-2002, streamed; it can be imported again."""
+    run = service.get_run(session, run_id)  # 404 before the stream starts
+    if "field_nt" not in records.run_channels(session, run_id):
+        raise Invalid(f"run {run_id} has no magnetometer record (field_nt) to export")
+    return StreamingResponse(
+        records.stream_record_iaga2002(run_id, station=run.station),
+        media_type="text/plain; charset=utf-8",
+        headers={"Content-Disposition": f'attachment; filename="run-{run_id}.sec"'})

@@ -6,13 +6,14 @@ from pydantic import (
     ConfigDict,
     Discriminator,
     Field,
+    ModelWrapValidatorHandler,
     Tag,
     field_validator,
     model_validator,
 )
 
 from gausslab.certificates.schemas import CertificateRead
-from gausslab.lab.schemas import InstrumentRead
+from gausslab.lab.schemas import CertificateInForce, RunInstrumentRead
 from gausslab.runs.models import Procedure, RunState, StepStatus
 
 
@@ -172,6 +173,9 @@ class ResultRead(BaseModel):
     expanded_uncertainty: float
     details: dict[str, Any]
     software_version: str
+    budget_id: int | None = Field(
+        default=None, description="the version of the run's uncertainty budget it was solved "
+        "with (GET /runs/{id}/budget/versions); null: solved without one")
     created_at: datetime
 
 
@@ -200,7 +204,22 @@ class RunRead(BaseModel):
     worker: str | None = Field(description="host:pid of the process that acquired it last")
     result: ResultRead | None
     certificate: CertificateRead | None
-    instruments: list[InstrumentRead] = Field(description="the instruments the run used")
+    instruments: list[RunInstrumentRead] = Field(
+        description="the instruments the run used, each with its certificate in force then")
+
+    @model_validator(mode="wrap")
+    @classmethod
+    def _certificates_in_force(cls, data: Any,
+                               handler: ModelWrapValidatorHandler["RunRead"]) -> "RunRead":
+        """From a Run: each instrument's certificate in force (run_instruments)."""
+        read = handler(data)
+        if (certificates := getattr(data, "certificates_in_force", None)) is not None:
+            by_instrument = {c.instrument_id: c for c in certificates}
+            for instrument in read.instruments:
+                if (certificate := by_instrument.get(instrument.id)) is not None:
+                    instrument.certificate_in_force = CertificateInForce.model_validate(
+                        certificate)
+        return read
 
 
 class SampleRead(BaseModel):
@@ -223,6 +242,11 @@ class RecordImportForm(BaseModel):
     procedure: Literal[Procedure.coil_constant] = Procedure.coil_constant
     coil_system_id: int
     axis: str = Field(min_length=1, max_length=10, examples=["X"])
+    instrument_ids: list[int] = Field(
+        default_factory=list, max_length=20,
+        description="the instruments the record was measured with (its budget comes from "
+        "their specifications and certificates); each must have had a calibration "
+        "certificate in force over the record's dates")
     current_a: float = Field(gt=0, allow_inf_nan=False,
                              description="magnitude of the +I and −I steps, A")
     dead_band_s: float = Field(

@@ -1,5 +1,8 @@
 """Runs: creation with validation before anything is energised, queries, time records."""
 
+from datetime import date
+from typing import Any
+
 from pydantic import TypeAdapter
 from sqlalchemy import select
 from sqlalchemy.orm import Session, selectinload
@@ -60,6 +63,20 @@ def draft_plan(coil_system: CoilSystem, data: RunCreate) -> tuple[list[str], lis
     return axes, plans.ambient_survey(axes=axes, repetitions=data.repetitions)
 
 
+def site_ambient(coil_system: CoilSystem) -> dict[str, Any]:
+    """The range check's ambient field from the site's newest survey values: the vector
+    when magnitude, inclination and declination are known, else the magnitude alone (in
+    the worst direction), else nothing (the check assumes 50 µT)."""
+    ambient = coil_system.site.ambient if coil_system.site is not None else None
+    if not ambient or ambient["magnitude_nt"] is None:
+        return {}
+    if ambient["inclination_deg"] is None or ambient["declination_deg"] is None:
+        return {"ambient_nt": ambient["magnitude_nt"]}
+    return {"ambient_vector": plans.ambient_vector_nt(
+        magnitude_nt=ambient["magnitude_nt"], inclination_deg=ambient["inclination_deg"],
+        declination_deg=ambient["declination_deg"])}
+
+
 _RUN_CREATE = TypeAdapter(RunCreate)
 
 
@@ -79,9 +96,10 @@ def create_run(session: Session, data: RunCreate, *, operator: User, station: st
     instruments = _instruments_in_calibration(session, data.instrument_ids)
     axes, plan = draft_plan(coil_system, data)
     limits = {a.name: plans.AxisLimits(a.name, a.approx_constant_nt_per_a, a.max_current_a,
-                                       a.resistance_ohm, a.max_power_w)
+                                       a.resistance_ohm, a.max_power_w,
+                                       plans.axis_direction(a.name, a.orientation))
               for a in coil_system.axes}
-    if problems := plans.validate(plan, limits):
+    if problems := plans.validate(plan, limits, **site_ambient(coil_system)):
         more = len(problems) - MAX_PROBLEMS
         raise Invalid("the sequence cannot run: " + "; ".join(problems[:MAX_PROBLEMS])
                       + (f"; and {more} more" if more > 0 else ""))
@@ -99,9 +117,11 @@ def create_run(session: Session, data: RunCreate, *, operator: User, station: st
     )
     session.add(run)
     session.flush()
+    in_force = lab.record_certificates_in_force(session, run, on=utc_today())
     audit.record(session, actor=operator, action="create", entity=run,
                  changes={"procedure": run.procedure, "coil_system_id": coil_system.id,
-                          **run.parameters, "instrument_ids": [i.id for i in instruments]})
+                          **run.parameters, "instrument_ids": [i.id for i in instruments],
+                          "certificate_ids": in_force})
     return run
 
 
@@ -116,6 +136,30 @@ def _instruments_in_calibration(session: Session, ids: list[int]) -> list[Instru
     if problems := [p for p in problems if p]:
         raise Invalid("instrument_ids: " + "; ".join(problems))
     return sorted(found.values(), key=lambda i: i.id)  # as Run.instruments loads them
+
+
+def instruments_calibrated_during(session: Session, ids: list[int], *, first: date,
+                                  last: date) -> list[Instrument]:
+    """The instruments of a record measured from ``first`` to ``last`` (an import): each
+    needs a calibration certificate in force then — calibrated on or before ``first`` and
+    due no earlier than ``last``; else a 422 naming every one that had none."""
+    ids = list(dict.fromkeys(ids))
+    found = {i.id: i for i in session.scalars(select(Instrument).where(Instrument.id.in_(ids)))}
+    problems = []
+    for i in ids:
+        if i not in found:
+            problems.append(f"instrument {i} does not exist")
+            continue
+        in_force = [c for c in found[i].certificates if c.calibration_date <= first]
+        if not in_force:
+            problems.append(f"{found[i].label} has no calibration certificate from before "
+                            f"the record ({first})")
+        elif in_force[0].due_date < last:  # newest first
+            problems.append(f"{found[i].label} was due for calibration on "
+                            f"{in_force[0].due_date}, before the record ended ({last})")
+    if problems:
+        raise Invalid("instrument_ids: " + "; ".join(problems))
+    return sorted(found.values(), key=lambda i: i.id)
 
 
 def transition(session: Session, run: Run, state: RunState, *, error: str | None = None,
@@ -185,7 +229,8 @@ def events_after(session: Session, run_id: int, *, after_id: int = 0) -> list[Ru
 def runs_query():
     return (
         select(Run)
-        .options(selectinload(Run.axis), selectinload(Run.operator), selectinload(Run.result))
+        .options(selectinload(Run.axis), selectinload(Run.operator), selectinload(Run.result),
+                 selectinload(Run.instruments), selectinload(Run.certificates_in_force))
         .order_by(Run.id.desc())
     )
 

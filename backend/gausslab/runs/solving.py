@@ -12,14 +12,22 @@ interrupted step is kept as ``abandoned`` and repeated, never solved), in plan o
 each step only the samples after its dead band. The ambient field at an excitation step is
 interpolated in time between the zero steps around it.
 
-Uncertainties stored here are type A (the scatter of the repetitions, or of the fit when
-there is one repetition); the type B budget and Monte Carlo are separate.
+The coil constant's, the orthogonality's and the magnetometer calibration's uncertainties
+are GUM budgets from the run's newest budget version (gausslab.budgets: the type A
+repeatability of the repetitions and the type B rows) of the model at the mean readings: the
+coil constant's measurement chain and the double-coil model (sensitivities by the implicit-
+function theorem) each validated by a Monte Carlo that evaluates the full model, every trial
+solved; eq. 33 of the magnetometer by central differences through its solve, one budget per
+reported quantity, no Monte Carlo. The ambient survey's uncertainty is type A (the variation
+between its windows); its budget is stored but not used here.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
@@ -30,14 +38,35 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
 from gausslab import __version__
+from gausslab.audit import service as audit
+from gausslab.budgets import service as budgets
+from gausslab.budgets.models import RunBudget
 from gausslab.db import utcnow
+from gausslab.lab.models import Site, SiteSurvey
 from gausslab.runs.models import Procedure, Result, Run, RunState, RunStep, Sample, StepStatus
 from gausslab.runs.plans import current_channel
 from gausslab.runs.service import transition
-from gausslab.science import magnetometer, orthogonality, timerecords
-from gausslab.science.coil_constant import effective_sample_size, solve_coil_constant_sequence
-from gausslab.science.gum import StatedCoverage, certificate_coverage_factor
+from gausslab.science import magnetometer, montecarlo, orthogonality, timerecords
+from gausslab.science.coil_constant import (
+    CoilConstantResult,
+    coil_constant_model,
+    effective_sample_size,
+    solve_coil_constant_sequence,
+)
+from gausslab.science.gum import (
+    Budget,
+    StatedCoverage,
+    certificate_coverage_factor,
+    evaluate_budget,
+)
 from gausslab.science.jointfit import coil_field_nt
+from gausslab.science.measurement import (
+    Input,
+    Magnetometer,
+    MeasurementModel,
+    Shunt,
+    Voltmeter,
+)
 from gausslab.science.timerecords import StepStatistics, segment_by_schedule, step_statistics
 
 log = logging.getLogger(__name__)
@@ -185,11 +214,15 @@ class CoilParameters:
     constants_u_nt_per_a: dict[str, float]
     angles_deg: dict[str, float] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    #: the coil system's calibrated parameter set the values came from, if any
+    parameter_set_version: int | None = None
 
     def details(self) -> dict[str, Any]:
         out: dict[str, Any] = {"constants_nt_per_a": self.constants_nt_per_a}
         if self.angles_deg:
             out["angles_deg"] = self.angles_deg
+        if self.parameter_set_version is not None:
+            out["parameter_set_version"] = self.parameter_set_version
         return out | {"notes": list(self.notes)}
 
 
@@ -205,37 +238,67 @@ def _positive(name: str, value: Any) -> float:
 
 def coil_parameters(run: Run, axes: Sequence[str], *, with_angles: bool = False
                     ) -> CoilParameters:
-    """The run's calibrated constants (``parameters.constants_nt_per_a``, optionally with
-    ``constants_u_nt_per_a``) and angles (``parameters.angles_deg``), falling back to the coil
-    system's approximate constants and to 90°, saying so."""
+    """The constants and angles a solve uses, each from the first source that has it: the
+    run's parameters (``constants_nt_per_a``, optionally with ``constants_u_nt_per_a``;
+    ``angles_deg``), then the coil system's parameter set in force (the newest version,
+    with its standard uncertainties), then the coil system's approximate constants and
+    90°; notes say where each came from."""
     given = run.parameters.get("constants_nt_per_a") or {}
     given_u = run.parameters.get("constants_u_nt_per_a") or {}
-    constants, u, notes, approximate = {}, {}, [], []
+    calibrated = run.coil_system.current_parameters
+    in_set = calibrated.constants if calibrated is not None else {}
+    set_angles = calibrated.angles if calibrated is not None else {}
+    constants, u, notes, approximate, from_set = {}, {}, [], [], []
     for name in axes:
         if name in given:
             constants[name] = _positive(f"constants_nt_per_a.{name}", given[name])
+            u[name] = (_positive(f"constants_u_nt_per_a.{name}", given_u[name])
+                       if name in given_u else ASSUMED_CONSTANT_RELATIVE_U * constants[name])
+        elif name in in_set:
+            what = f"parameter set version {calibrated.version}: constant of axis {name}"
+            constants[name] = _positive(what, in_set[name]["value"])
+            u[name] = _positive(f"{what} (standard uncertainty)",
+                                in_set[name]["standard_uncertainty"])
+            from_set.append(name)
         else:
             axis = run.coil_system.axis(name)
             if axis is None:
                 raise ValueError(f"coil system {run.coil_system.name!r} has no axis {name!r}")
             constants[name] = _positive(f"approximate constant of axis {name}",
                                         axis.approx_constant_nt_per_a)
+            u[name] = ASSUMED_CONSTANT_RELATIVE_U * constants[name]
             approximate.append(name)
-        u[name] = (_positive(f"constants_u_nt_per_a.{name}", given_u[name]) if name in given_u
-                   else ASSUMED_CONSTANT_RELATIVE_U * constants[name])
+    if from_set:
+        notes.append(f"coil constants of axis {', '.join(from_set)}: from parameter set "
+                     f"version {calibrated.version}")
     if approximate:
         notes.append(f"coil constants of axis {', '.join(approximate)}: the coil system's "
-                     "approximate constants (the run's parameters carry no calibrated ones)")
+                     "approximate constants (neither the run's parameters nor a calibrated "
+                     "parameter set carry them)")
     angles: dict[str, float] = {}
+    angles_from_set: list[str] = []
     if with_angles:
         given_angles = run.parameters.get("angles_deg") or {}
-        missing = [key for key in ANGLE_KEYS if key not in given_angles]
-        angles = {key: (_positive(f"angles_deg.{key}", given_angles[key])
-                        if key in given_angles else 90.0) for key in ANGLE_KEYS}
+        missing = []
+        for key in ANGLE_KEYS:
+            if key in given_angles:
+                angles[key] = _positive(f"angles_deg.{key}", given_angles[key])
+            elif key in set_angles:
+                angles[key] = _positive(f"parameter set version {calibrated.version}: angle "
+                                        f"{key}", set_angles[key]["value"])
+                angles_from_set.append(key)
+            else:
+                angles[key] = 90.0
+                missing.append(key)
+        if angles_from_set:
+            notes.append(f"coil axis angles {', '.join(angles_from_set)}: from parameter set "
+                         f"version {calibrated.version}")
         if missing:
-            notes.append(f"coil axis angles {', '.join(missing)}: taken as 90° (the run's "
-                         "parameters carry no calibrated angles)")
-    return CoilParameters(constants, u, angles, tuple(notes))
+            notes.append(f"coil axis angles {', '.join(missing)}: taken as 90° (neither the "
+                         "run's parameters nor a calibrated parameter set carry them)")
+    used_set = bool(from_set or angles_from_set)
+    return CoilParameters(constants, u, angles, tuple(notes),
+                          calibrated.version if used_set else None)
 
 
 # -- type A over repetitions --------------------------------------------------------------
@@ -325,27 +388,251 @@ def solve_coil_constant(session: Session, run: Run) -> Result:
         drift_limit_nt=run.parameters.get("drift_limit_nt"),
     )
     # Repetitions that drift in time are not independent: u = s/sqrt(n_eff).
-    u = solved.std_error_effective_nt_per_a
-    if not math.isfinite(u):
+    u_a = solved.std_error_effective_nt_per_a
+    if not math.isfinite(u_a):
         raise ValueError("no type A uncertainty: " + "; ".join(solved.notes))
-    coverage = certificate_coverage_factor(degrees_of_freedom=solved.degrees_of_freedom)
-    return _result(run, quantity="coil constant", unit="nT/A", value=solved.constant_nt_per_a,
-                   u=u, coverage=coverage, details={
-        "method": "closed form per repetition (thesis eq. 20); type A only: s/sqrt(n_eff)",
+    # The newest version of the run's budget (version 1 resolved now if nobody read it).
+    budget = budgets.run_budget(session, run, actor=None)
+    evaluated = _coil_constant_uncertainty(budget, solved)
+    gum = evaluated.gum
+    coverage = certificate_coverage_factor(degrees_of_freedom=gum.effective_degrees_of_freedom)
+    result = _result(run, quantity="coil constant", unit="nT/A",
+                     value=solved.constant_nt_per_a, u=gum.combined_standard_uncertainty,
+                     coverage=coverage, details={
+        "method": "closed form per repetition (thesis eq. 20); u: the GUM budget of the "
+                  "measurement chain (coil_constant_model at the mean step readings) with the "
+                  "type A repeatability s/sqrt(n_eff) and the type B rows of the run's budget "
+                  f"version {budget.version}, validated by Monte Carlo",
+        "uncertainty_basis": f"GUM (JCGM 100): type A (s/sqrt(n_eff), {solved.n_effective:.1f} "
+                             "effective repetitions) and type B (budget version "
+                             f"{budget.version}); effective degrees of freedom by "
+                             "Welch–Satterthwaite",
         "n": solved.n,
         "n_effective": solved.n_effective,
         "lag1_autocorrelation": solved.lag1_autocorrelation,
-        "degrees_of_freedom": solved.degrees_of_freedom,
+        "degrees_of_freedom": gum.effective_degrees_of_freedom,
         "std_dev_nt_per_a": solved.std_dev_nt_per_a,
         "std_error_nt_per_a": solved.std_error_nt_per_a,
-        "std_error_effective_nt_per_a": u,
+        "std_error_effective_nt_per_a": u_a,
+        "type_a": {"standard_uncertainty": u_a,
+                   "degrees_of_freedom": solved.degrees_of_freedom},
         "per_repetition_nt_per_a": solved.per_repetition_nt_per_a,
         "repetition_time_s": solved.repetition_time_s,
         "excluded": [[int(r), str(why)] for r, why in solved.excluded],
         "samples_per_step": field.count.tolist(),
         "steps_without_readings": np.flatnonzero(~measured).tolist(),
         "abandoned_steps": [[s.index, s.note or ""] for s in record.abandoned],
+        "budget": evaluated.details(budget),
+        "monte_carlo": evaluated.monte_carlo,
+        "gum_validated": evaluated.gum_validated,
+        "notes": list(solved.notes),
     })
+    result.budget_id = budget.id
+    return result
+
+
+# -- the coil constant's budget: GUM and Monte Carlo (SCIENCE §6, §7) ----------------------
+#: Monte Carlo of a coil-constant result: M, the seed (recorded) and the histogram's bins
+MONTE_CARLO_TRIALS = 200_000
+MONTE_CARLO_SEED = 20_261_214
+MONTE_CARLO_BINS = 60
+#: n_dig of the GUM validation of a fixed-M run, as the calculators (calculate/service.py):
+#: one digit keeps the tolerance above the Monte Carlo noise of 2·10⁵ trials
+VALIDATION_DIGITS = 1
+
+#: coil_constant_model's inputs and the budget rows they come from: current over a shunt
+#: (voltmeter, shunt) or read back from the source (current, over a unit "shunt" R ≡ 1 Ω)
+_CHAIN_ROWS = {
+    "shunt": {"V1": "voltmeter", "V2": "voltmeter", "R": "shunt", "B1": "ambient_stability",
+              "B2": "ambient_stability", "B_E": "ambient_stability",
+              "B_offset": "magnetometer", "S_rep": "repeatability"},
+    "readback": {"V1": "current", "V2": "current", "R": None, "B1": "ambient_stability",
+                 "B2": "ambient_stability", "B_E": "ambient_stability",
+                 "B_offset": "magnetometer", "S_rep": "repeatability"},
+}
+_READBACK_DESCRIPTIONS = {
+    "V1": ("A", "current source readback, step I1"),
+    "V2": ("A", "current source readback, step I2"),
+    "R": ("Ω", "unit scale: the current is read back directly, no shunt (no uncertainty)"),
+}
+
+
+def _mean_step_readings(solved: CoilConstantResult) -> dict[str, float]:
+    """The mean over the used repetitions of each excitation step's current and field, and
+    of the ambient interpolated at them: where the budget is evaluated."""
+    used = np.isfinite(solved.per_repetition_nt_per_a)
+    current = solved.level_current_a[used]
+    finite = np.isfinite(current)
+    if not (np.all(finite[:, :2]) and not np.any(finite[:, 2:])):
+        raise ValueError("the coil-constant budget (eq. 20) takes two excitation currents per "
+                         f"repetition; the repetitions have {sorted(set(finite.sum(1)))}")
+    signs = np.sign(current[:, :2])
+    if np.any(signs != signs[0]):
+        raise ValueError("the coil-constant budget needs the repetitions' excitation steps in "
+                         "one order of currents (e.g. +I then −I in each)")
+    field = solved.level_field_nt[used][:, :2]
+    return {"current1_a": float(current[:, 0].mean()), "current2_a": float(current[:, 1].mean()),
+            "field1_nt": float(field[:, 0].mean()), "field2_nt": float(field[:, 1].mean()),
+            "ambient_nt": float(np.mean(solved.level_ambient_nt[used][:, :2]))}
+
+
+def coil_constant_budget_model(*, rows: Sequence[Mapping[str, Any]],
+                               readings: Mapping[str, float], repeatability_nt_per_a: float,
+                               repeatability_dof: float
+                               ) -> tuple[MeasurementModel, dict[str, str | None], str]:
+    """coil_constant_model at ``readings`` with each input's distribution and scale from the
+    budget row it comes from (rows evaluated at the input's own reading).
+
+    Returns the model, the row key of each input (None: not a row) and how the current was
+    measured: ``shunt`` (V = I·R for the voltmeter over the shunt) or ``readback``.
+    """
+    by_key = {row["key"]: row for row in rows}
+    if "voltmeter" in by_key and "shunt" in by_key:
+        path, r_ohm = "shunt", float(by_key["shunt"]["value"])
+    elif "current" in by_key:
+        path, r_ohm = "readback", 1.0
+    else:
+        raise ValueError("the budget has neither a voltmeter and a shunt row nor a current row")
+    model = coil_constant_model(
+        voltage1_v=readings["current1_a"] * r_ohm, voltage2_v=readings["current2_a"] * r_ohm,
+        shunt=Shunt(r_ohm, 0.0), voltmeter=Voltmeter(), field1_nt=readings["field1_nt"],
+        field2_nt=readings["field2_nt"], ambient_nt=readings["ambient_nt"],
+        magnetometer=Magnetometer(accuracy_nt=0.0, ambient_stability_nt=0.0),
+        repeatability_nt_per_a=repeatability_nt_per_a, repeatability_dof=repeatability_dof)
+    keys = _CHAIN_ROWS[path]
+    mean_field = (readings["field1_nt"] + readings["field2_nt"] + readings["ambient_nt"]) / 3
+    inputs = []
+    for inp in model.inputs:
+        key = keys[inp.name]
+        unit, description = inp.unit, inp.description
+        if path == "readback" and inp.name in _READBACK_DESCRIPTIONS:
+            unit, description = _READBACK_DESCRIPTIONS[inp.name]
+        if key is None or key == "repeatability":
+            inputs.append(dataclasses.replace(inp, unit=unit, description=description))
+            continue
+        row = by_key[key]
+        reading = {"magnetometer": mean_field, "shunt": r_ohm}.get(key, inp.estimate)
+        inputs.append(dataclasses.replace(
+            inp, distribution=row["distribution"],
+            scale=budgets.scale(row, reading=reading), unit=unit, description=description,
+            coverage_factor=row.get("coverage_factor")
+            if row.get("expanded_uncertainty") is not None else None))
+    return (MeasurementModel(model.output, model.output_unit, tuple(inputs), model.function),
+            keys, path)
+
+
+@dataclass(frozen=True)
+class CoilConstantUncertainty:
+    """The GUM budget of a coil-constant result and its Monte Carlo validation."""
+
+    gum: Budget
+    model: MeasurementModel
+    row_of: dict[str, str | None]
+    path: str
+    readings: dict[str, float]
+    rows: list[dict[str, Any]]
+    monte_carlo: dict[str, Any] | None
+    gum_validated: bool | None
+
+    def details(self, budget: RunBudget) -> dict[str, Any]:
+        gum = self.gum
+        rows, inputs = _budget_tables(gum, self.model, self.row_of, self.rows)
+        return {
+            "budget_id": budget.id, "version": budget.version,
+            "model": "coil_constant_model (thesis eq. 20 at the measurement chain, I = V/R)"
+                     if self.path == "shunt" else
+                     "coil_constant_model with the current source's readback in place of the "
+                     "voltmeter reading over a unit shunt",
+            "current_measured": "voltmeter over the shunt (V = I·R at the mean currents)"
+                                if self.path == "shunt" else "current source readback",
+            "readings": self.readings,
+            "estimate": gum.estimate, "unit": gum.output_unit,
+            "combined_standard_uncertainty": gum.combined_standard_uncertainty,
+            "effective_degrees_of_freedom": gum.effective_degrees_of_freedom,
+            "coverage_factor_95": gum.coverage_factor(p=0.95),
+            "expanded_uncertainty_95": gum.expanded_uncertainty(p=0.95),
+            "rows": rows, "inputs": inputs,
+        }
+
+
+def _budget_tables(gum: Budget, model: MeasurementModel, row_of: Mapping[str, str | None],
+                   budget_rows: Sequence[Mapping[str, Any]]) -> tuple[list[dict], list[dict]]:
+    """The budget's rows (each with the inputs it feeds) and the model's inputs, as stored in
+    ``Result.details["budget"]``."""
+    inputs = [{
+        "name": r.quantity, "key": row_of[r.quantity], "description": r.description,
+        "unit": r.unit, "estimate": r.estimate, "distribution": r.distribution,
+        "scale": inp.scale, "standard_uncertainty": r.standard_uncertainty,
+        "degrees_of_freedom": r.degrees_of_freedom, "uncertainty_type": r.uncertainty_type,
+        "sensitivity": r.sensitivity, "contribution": r.contribution, "share": r.share,
+    } for r, inp in zip(gum.rows, model.inputs)]
+    rows = []
+    for row in budget_rows:
+        mine = [i for i in inputs if i["key"] == row["key"]]
+        single = mine[0] if len(mine) == 1 else None
+        rows.append({
+            "key": row["key"], "quantity": row["quantity"], "symbol": row["symbol"],
+            "unit": row["unit"], "distribution": row["distribution"],
+            "source": row["source"], "note": row["note"],
+            "inputs": [i["name"] for i in mine],
+            "standard_uncertainty": single["standard_uncertainty"] if single else None,
+            "sensitivity": single["sensitivity"] if single else None,
+            # the inputs of one row are independent: contributions add in quadrature
+            "contribution": math.sqrt(sum(i["contribution"] ** 2 for i in mine)),
+            "share": sum(i["share"] for i in mine),
+        })
+    return rows, inputs
+
+
+def _budget_monte_carlo(model: MeasurementModel, gum: Budget, *,
+                               trials: int = MONTE_CARLO_TRIALS) -> tuple[dict, bool]:
+    """M trials of the model in blocks (montecarlo.run's streams and seed), summarised with a
+    60-bin histogram, and the GUM interval validated against them (JCGM 101 §8)."""
+    started = time.perf_counter()
+    sample = np.empty(trials)
+    block_size = montecarlo.DEFAULT_BLOCK_SIZE
+    for block, start in enumerate(range(0, trials, block_size)):
+        size = min(block_size, trials - start)
+        sample[start:start + size] = montecarlo.evaluate_block(
+            model=model, seed=MONTE_CARLO_SEED, block=block, size=size)
+    mc = montecarlo.summarize_sample(model=model, sample=sample, seed=MONTE_CARLO_SEED,
+                                     block_size=block_size, display_bins=MONTE_CARLO_BINS)
+    check = montecarlo.validate_gum(
+        estimate=gum.estimate, standard_uncertainty=gum.combined_standard_uncertainty,
+        expanded_uncertainty=gum.expanded_uncertainty(p=0.95), mc=mc, n_dig=VALIDATION_DIGITS)
+    return {
+        "trials": mc.trials, "failed_trials": mc.failed, "seed": mc.seed,
+        "block_size": mc.block_size, "mean": mc.mean,
+        "standard_uncertainty": mc.standard_uncertainty,
+        "coverage_probability": mc.coverage_probability,
+        "interval_95": list(mc.interval), "shortest_interval_95": list(mc.shortest_interval),
+        "histogram": {"edges": mc.histogram_edges, "counts": mc.histogram_counts},
+        "gum_interval_95": list(check.gum_interval),
+        "validation": {"d_low": check.d_low, "d_high": check.d_high,
+                       "tolerance": check.tolerance, "n_dig": VALIDATION_DIGITS,
+                       "validated": check.validated},
+        "gum_validated": check.validated,
+        "software_version": mc.software_version,
+        "elapsed_s": time.perf_counter() - started,
+    }, check.validated
+
+
+def _coil_constant_uncertainty(budget: RunBudget,
+                               solved: CoilConstantResult) -> CoilConstantUncertainty:
+    readings = _mean_step_readings(solved)
+    try:
+        model, row_of, path = coil_constant_budget_model(
+            rows=budget.rows, readings=readings,
+            repeatability_nt_per_a=solved.std_error_effective_nt_per_a,
+            repeatability_dof=solved.degrees_of_freedom)
+    except (KeyError, ValueError) as exc:
+        raise ValueError(f"budget version {budget.version}: {exc}") from None
+    gum = evaluate_budget(model=model)
+    monte_carlo, validated = None, None
+    if gum.combined_standard_uncertainty > 0:
+        monte_carlo, validated = _budget_monte_carlo(model, gum)
+    return CoilConstantUncertainty(gum, model, row_of, path, readings, list(budget.rows),
+                                   monte_carlo, validated)
 
 
 # -- orthogonality of two axes (SCIENCE §2) -----------------------------------------------
@@ -359,6 +646,8 @@ class PairFit:
     degrees_of_freedom: float
     noise_nt: float  # a-priori noise of one step mean (magnetometer, ambient, constants)
     ambient_nt: float
+    currents_a: np.ndarray  # (K, 2) the measured currents of the combinations
+    field_nt: np.ndarray  # (K,) the fields as fitted: corrected to the mean ambient
 
 
 def _fit_pair(*, currents_a: np.ndarray, field_nt: np.ndarray, ambient_nt: np.ndarray,
@@ -416,7 +705,212 @@ def _fit_pair(*, currents_a: np.ndarray, field_nt: np.ndarray, ambient_nt: np.nd
     else:  # an exact fit: its residual says nothing
         sigma, dof = noise, math.inf
     covariance = sigma**2 * np.linalg.pinv(jacobian.T @ jacobian)
-    return PairFit(fit, covariance, sigma, dof, noise, mean_ambient)
+    return PairFit(fit, covariance, sigma, dof, noise, mean_ambient, currents_a, corrected)
+
+
+# -- the orthogonality's budget: GUM and Monte Carlo (SCIENCE §2, §6, §7) ------------------
+#: Monte Carlo of an orthogonality result: M trials, each solving the double-coil model by the
+#: batched Gauss–Newton of science.orthogonality (the seed is MONTE_CARLO_SEED)
+ORTHOGONALITY_MONTE_CARLO_TRIALS = 1_000_000
+#: the type A input of the angle: the repeatability of the mean over the repetitions
+REPEATABILITY_INPUT = "alpha_rep"
+
+
+def _pair_readings(used: Sequence[PairFit], commanded: Sequence[np.ndarray]) -> dict[str, Any]:
+    """The mean over the used repetitions of each current combination's measured currents and
+    fitted field (corrected to its repetition's mean ambient), and the mean of the
+    repetitions' ambient: where the budget is evaluated. Combinations are told apart by
+    their commanded currents, in the order first recorded."""
+    groups: dict[tuple[float, ...], list[tuple[np.ndarray, float]]] = {}
+    for pair, steps in zip(used, commanded):
+        for command, current, field_nt in zip(steps, pair.currents_a, pair.field_nt):
+            groups.setdefault(tuple(float(c) for c in command), []).append((current, field_nt))
+    return {
+        "commanded_a": [list(command) for command in groups],
+        "currents_a": [np.mean([c for c, _ in g], axis=0).tolist() for g in groups.values()],
+        "field_nt": [float(np.mean([f for _, f in g])) for g in groups.values()],
+        "ambient_nt": float(np.mean([p.ambient_nt for p in used])),
+        "repetitions": [len(g) for g in groups.values()],
+    }
+
+
+def _row_input(row: Mapping[str, Any], name: str, estimate: float, *, reading: float, unit: str,
+               description: str) -> Input:
+    """A model input with the distribution and scale its budget row states at ``reading``."""
+    return Input(name, float(estimate), row["distribution"],
+                 budgets.scale(row, reading=reading), unit=unit, description=description,
+                 coverage_factor=row.get("coverage_factor")
+                 if row.get("expanded_uncertainty") is not None else None)
+
+
+def _repeatability_input(name: str, u: float, dof: float, unit: str,
+                         description: str) -> Input:
+    """The type A input (t-distributed with its degrees of freedom; normal if infinite)."""
+    if math.isfinite(dof):
+        return Input.type_a(name, 0.0, standard_error=u, degrees_of_freedom=dof, unit=unit,
+                            description=description)
+    return Input.normal(name, 0.0, standard_uncertainty=u, unit=unit, description=description)
+
+
+@dataclass(frozen=True)
+class _PlusRepeatability:
+    """A model function plus the type A input (an additive correction of the output)."""
+
+    function: Callable[[Mapping[str, np.ndarray]], np.ndarray]
+    name: str
+
+    def __call__(self, values: Mapping[str, np.ndarray]) -> np.ndarray:
+        return self.function(values) + np.asarray(values[self.name])
+
+
+def orthogonality_budget_model(*, rows: Sequence[Mapping[str, Any]],
+                               readings: Mapping[str, Any], axes: Sequence[str],
+                               constants_nt_per_a: Mapping[str, float],
+                               repeatability_deg: float, repeatability_dof: float
+                               ) -> tuple[MeasurementModel, MeasurementModel, dict[str, str]]:
+    """The corrected double-coil model (SCIENCE §2) at ``readings`` with each input's
+    distribution and scale from the budget row it comes from.
+
+    Inputs: the currents ``I_<A><j>``, ``I_<B><j>`` of each combination j (the current row,
+    evaluated at each current), the fields ``B<j>`` and the ambient ``B_E`` (ambient stability,
+    one input each), the magnetometer offset ``B_offset`` common to every reading (its
+    accuracy at the mean field), the coil constants ``S_<A>``, ``S_<B>`` (estimates: the
+    constants the solve used; u: the constant_<axis> rows) and, in the second model only, the
+    type A repeatability ``alpha_rep`` added to the angle.
+
+    Returns the model of the solve alone (its function a science.orthogonality.SolvedAngle:
+    ``orthogonality_budget`` gives its implicit-function sensitivities), the same model with
+    the repeatability (GUM and Monte Carlo) and the budget row of each input.
+    """
+    by_key = {row["key"]: row for row in rows}
+    first, second = axes
+    constant_keys = [f"constant_{first}", f"constant_{second}"]
+    missing = [key for key in ("current", "magnetometer", "ambient_stability", *constant_keys)
+               if key not in by_key]
+    if missing:
+        raise ValueError(f"the budget has no {', '.join(missing)} row")
+    currents = np.asarray(readings["currents_a"], dtype=float)
+    fields = np.asarray(readings["field_nt"], dtype=float)
+    ambient = float(readings["ambient_nt"])
+    k = fields.size
+    inputs: list[Input] = []
+    row_of: dict[str, str] = {}
+
+    def add(key: str, name: str, estimate: float, *, reading: float, unit: str,
+            description: str) -> None:
+        inputs.append(_row_input(by_key[key], name, estimate, reading=reading, unit=unit,
+                                 description=description))
+        row_of[name] = key
+
+    names_a, names_b, names_f = ([f"I_{first}{j}" for j in range(k)],
+                                 [f"I_{second}{j}" for j in range(k)],
+                                 [f"B{j}" for j in range(k)])
+    for j in range(k):
+        for name, axis, current in ((names_a[j], first, currents[j, 0]),
+                                    (names_b[j], second, currents[j, 1])):
+            add("current", name, current, reading=abs(current), unit="A",
+                description=f"current in coil {axis}, combination {j} (the source's readback)")
+    for j in range(k):
+        add("ambient_stability", names_f[j], fields[j], reading=fields[j], unit="nT",
+            description=f"field, combination {j} (ambient stability)")
+    add("ambient_stability", "B_E", ambient, reading=ambient, unit="nT",
+        description="ambient field, zero steps (ambient stability)")
+    add("magnetometer", "B_offset", 0.0, reading=float(np.mean([*fields, ambient])), unit="nT",
+        description="magnetometer offset common to all readings (accuracy)")
+    for axis, key in zip(axes, constant_keys):
+        constant = float(constants_nt_per_a[axis])
+        add(key, f"S_{axis}", constant, reading=constant, unit="nT/A",
+            description=f"coil constant of axis {axis}")
+
+    def to_physical(v: Mapping[str, np.ndarray]) -> orthogonality.Physical:
+        offset = np.asarray(v["B_offset"])
+        def stack(names: list[str]) -> np.ndarray:
+            return np.stack([np.asarray(v[n]) for n in names], axis=0)
+
+        return orthogonality.Physical(stack(names_a), stack(names_b), stack(names_f) + offset,
+                                      np.asarray(v["B_E"]) + offset,
+                                      np.asarray(v[f"S_{first}"]),
+                                      np.asarray(v[f"S_{second}"]))
+
+    output = f"alpha_{first}{second}"
+    solve = orthogonality.SolvedAngle(to_physical)
+    physical = MeasurementModel(output, "deg", tuple(inputs), solve)
+    repeatability = _repeatability_input(
+        REPEATABILITY_INPUT, repeatability_deg, repeatability_dof, "deg",
+        "repeatability of the mean angle (type A)")
+    row_of[REPEATABILITY_INPUT] = "repeatability"
+    full = MeasurementModel(output, "deg", (*inputs, repeatability),
+                            _PlusRepeatability(solve, REPEATABILITY_INPUT))
+    return physical, full, row_of
+
+
+def orthogonality_gum(physical: MeasurementModel, full: MeasurementModel) -> Budget:
+    """GUM budget of the angle: the solve's sensitivities by the implicit-function theorem at
+    the solution (science.orthogonality.orthogonality_budget), 1 for the repeatability."""
+    solve = orthogonality.orthogonality_budget(model=physical)
+    return evaluate_budget(model=full, sensitivities=np.append(solve.sensitivities, 1.0))
+
+
+@dataclass(frozen=True)
+class OrthogonalityUncertainty:
+    """The GUM budget of an orthogonality result and its Monte Carlo validation."""
+
+    gum: Budget
+    model: MeasurementModel
+    row_of: dict[str, str]
+    readings: dict[str, Any]
+    rows: list[dict[str, Any]]
+    monte_carlo: dict[str, Any] | None
+    gum_validated: bool | None
+    notes: tuple[str, ...]
+
+    def details(self, budget: RunBudget) -> dict[str, Any]:
+        gum = self.gum
+        rows, inputs = _budget_tables(gum, self.model, self.row_of, self.rows)
+        return {
+            "budget_id": budget.id, "version": budget.version,
+            "model": "corrected double-coil model (SCIENCE §2) at the mean readings of the "
+                     "combinations, solved for the angle; sensitivities by the implicit-"
+                     "function theorem at the solution",
+            "current_measured": "current source readback",
+            "readings": self.readings,
+            "estimate": gum.estimate, "unit": gum.output_unit,
+            "combined_standard_uncertainty": gum.combined_standard_uncertainty,
+            "effective_degrees_of_freedom": gum.effective_degrees_of_freedom,
+            "coverage_factor_95": gum.coverage_factor(p=0.95),
+            "expanded_uncertainty_95": gum.expanded_uncertainty(p=0.95),
+            "rows": rows, "inputs": inputs,
+        }
+
+
+def _orthogonality_uncertainty(budget: RunBudget, used: Sequence[PairFit],
+                               commanded: Sequence[np.ndarray], *, axes: Sequence[str],
+                               coil: CoilParameters, type_a: TypeA) -> OrthogonalityUncertainty:
+    readings = _pair_readings(used, commanded)
+    try:
+        physical, full, row_of = orthogonality_budget_model(
+            rows=budget.rows, readings=readings, axes=axes,
+            constants_nt_per_a=coil.constants_nt_per_a,
+            repeatability_deg=type_a.standard_uncertainty,
+            repeatability_dof=type_a.degrees_of_freedom)
+        gum = orthogonality_gum(physical, full)
+    except (KeyError, ValueError) as exc:
+        raise ValueError(f"budget version {budget.version}: {exc}") from None
+    notes = []
+    by_key = {row["key"]: row for row in budget.rows}
+    for axis in axes:
+        row = by_key[f"constant_{axis}"]
+        used_value = coil.constants_nt_per_a[axis]
+        if row.get("value") is not None and not math.isclose(row["value"], used_value,
+                                                              rel_tol=1e-9):
+            notes.append(f"the budget's constant_{axis} row states {row['value']:.8g} nT/A; "
+                         f"the solve used {used_value:.8g} nT/A (its uncertainty is the row's)")
+    monte_carlo, validated = None, None
+    if gum.combined_standard_uncertainty > 0:
+        monte_carlo, validated = _budget_monte_carlo(
+            full, gum, trials=ORTHOGONALITY_MONTE_CARLO_TRIALS)
+    return OrthogonalityUncertainty(gum, full, row_of, readings, list(budget.rows),
+                                    monte_carlo, validated, tuple(notes))
 
 
 def solve_orthogonality(session: Session, run: Run) -> Result:
@@ -427,7 +921,8 @@ def solve_orthogonality(session: Session, run: Run) -> Result:
     coil = coil_parameters(run, axes)
     field = record.means("field_nt")
     currents = np.column_stack([record.means(current_channel(a, 2)).mean for a in axes])
-    zero = np.all(record.commanded(axes) == 0.0, axis=1)
+    commanded = record.commanded(axes)
+    zero = np.all(commanded == 0.0, axis=1)
     measured = (field.count > 0) & np.all(np.isfinite(currents), axis=1)
     excited = ~zero & measured
     if not np.any(zero & measured) or np.count_nonzero(excited) < 3:
@@ -440,7 +935,7 @@ def solve_orthogonality(session: Session, run: Run) -> Result:
     drift_limit = run.parameters.get("drift_limit_nt")
 
     labels = list(dict.fromkeys(record.repetition[excited].tolist()))  # in time order
-    rows, used, excluded = [], [], []
+    rows, used, used_commanded, excluded = [], [], [], []
     for label in labels:
         idx = np.flatnonzero(excited & (record.repetition == label))
         t = field.mid_time_s[idx]
@@ -470,6 +965,7 @@ def solve_orthogonality(session: Session, run: Run) -> Result:
             excluded.append([label, fit.rejection_reason])
             continue
         used.append(pair)
+        used_commanded.append(commanded[idx])
     if not used:
         reasons = "; ".join(f"repetition {r}: {why}" for r, why in excluded)
         raise ValueError(f"no usable repetition ({reasons})")
@@ -480,28 +976,43 @@ def solve_orthogonality(session: Session, run: Run) -> Result:
     a = TypeA.of(angles, single_u=math.sqrt(single.covariance_deg2[0, 0]),
                  single_dof=single.degrees_of_freedom)
     if a.n > 1:
-        basis = "type A: s/sqrt(n_eff) over the repetitions"
+        type_a = f"type A: s/sqrt(n_eff) over the repetitions ({a.n_effective:.1f} effective)"
     else:
-        basis = ("one repetition: u from its Levenberg–Marquardt covariance s²(JᵀJ)⁻¹, "
-                 + (f"s = residual rms with {single.degrees_of_freedom:g} degrees of freedom"
-                    if math.isfinite(single.degrees_of_freedom)
-                    else "an exact fit: s = the a-priori noise of a step mean"))
-    coverage = certificate_coverage_factor(degrees_of_freedom=a.degrees_of_freedom)
+        type_a = ("type A from one repetition: u from its Levenberg–Marquardt covariance "
+                  "s²(JᵀJ)⁻¹, "
+                  + (f"s = residual rms with {single.degrees_of_freedom:g} degrees of freedom"
+                     if math.isfinite(single.degrees_of_freedom)
+                     else "an exact fit: s = the a-priori noise of a step mean"))
+    # The newest version of the run's budget (version 1 resolved now if nobody read it).
+    budget = budgets.run_budget(session, run, actor=None)
+    evaluated = _orthogonality_uncertainty(budget, used, used_commanded, axes=axes, coil=coil,
+                                           type_a=a)
+    gum = evaluated.gum
+    coverage = certificate_coverage_factor(degrees_of_freedom=gum.effective_degrees_of_freedom)
     residual = np.concatenate([p.fit.residual_nt for p in used])
-    return _result(run, quantity=f"angle between axes {axes[0]} and {axes[1]}", unit="deg",
-                   value=a.mean, u=a.standard_uncertainty, coverage=coverage, details={
+    result = _result(run, quantity=f"angle between axes {axes[0]} and {axes[1]}", unit="deg",
+                     value=a.mean, u=gum.combined_standard_uncertainty, coverage=coverage,
+                     details={
         "method": "corrected double-coil model (SCIENCE §2, eq. 21 with sin δ) per repetition, "
                   "Levenberg–Marquardt multi-start; ambient from the zero steps around each "
-                  "repetition, interpolated in time",
-        "uncertainty_basis": basis,
+                  "repetition, interpolated in time; u: the GUM budget of the model at the mean "
+                  "readings of the combinations with the type A repeatability and the type B "
+                  f"rows of the run's budget version {budget.version}, validated by Monte Carlo "
+                  "(each trial solved by the batched Gauss–Newton)",
+        "uncertainty_basis": f"GUM (JCGM 100): {type_a}, and type B (budget version "
+                             f"{budget.version}: currents, magnetometer, ambient, coil "
+                             "constants; sensitivities by the implicit-function theorem at the "
+                             "solution); effective degrees of freedom by Welch–Satterthwaite",
         "axes": axes,
         "n": a.n,
         "n_effective": a.n_effective,
         "lag1_autocorrelation": a.lag1_autocorrelation,
-        "degrees_of_freedom": a.degrees_of_freedom,
+        "degrees_of_freedom": gum.effective_degrees_of_freedom,
         "std_dev_deg": a.std_dev,
         "std_error_deg": a.std_error,
-        "standard_uncertainty_deg": a.standard_uncertainty,
+        "standard_uncertainty_deg": gum.combined_standard_uncertainty,
+        "type_a": {"standard_uncertainty": a.standard_uncertainty,
+                   "degrees_of_freedom": a.degrees_of_freedom},
         "per_repetition_deg": [None if r["repetition"] in refused else r["angle_deg"]
                                for r in rows],
         "repetition_time_s": [r["time_s"] for r in rows],
@@ -517,9 +1028,14 @@ def solve_orthogonality(session: Session, run: Run) -> Result:
                          "uncertainty, relative "
                          f"{ASSUMED_CONSTANT_RELATIVE_U:g} where none is given)",
         "coil": coil.details(),
-        "notes": [*coil.notes, *_type_a_note(a)],
+        "budget": evaluated.details(budget),
+        "monte_carlo": evaluated.monte_carlo,
+        "gum_validated": evaluated.gum_validated,
+        "notes": [*coil.notes, *_type_a_note(a), *evaluated.notes],
         **record.details(field),
     })
+    result.budget_id = budget.id
+    return result
 
 
 # -- tri-axial magnetometer in the coil system (SCIENCE §4) -------------------------------
@@ -587,6 +1103,211 @@ class MagnetometerData:
         return cal, direction
 
 
+# -- the magnetometer calibration's budget: GUM (SCIENCE §4, §6) ---------------------------
+#: the unit of each reported quantity
+MAGNETOMETER_UNITS = {name: "1" if name.startswith("sensitivity") else
+                      "nT" if name.endswith("_nt") else "deg"
+                      for name in MAGNETOMETER_QUANTITIES}
+#: central differences through the eq. 33 solve: the step is this share of the input's u
+SENSITIVITY_STEP_PER_U = 1e-3
+
+
+def _mean_sequence(data: MagnetometerData, used: Sequence[tuple[np.ndarray, np.ndarray]],
+                   commanded: np.ndarray) -> tuple[MagnetometerData, np.ndarray, list[Any]]:
+    """One sequence of mean readings over the used repetitions: the zero step before, each
+    field vector (told apart by its commanded currents) and the zero step after, each the
+    mean of the device's readings, the currents, the scalar field and the ambient.
+
+    Returns the sequence, the indices of its excitation steps and each step's key."""
+    groups: dict[Any, list[int]] = {}
+    for subset, excitation in used:
+        for k in subset.tolist():
+            if k in excitation:
+                key: Any = tuple(float(c) for c in commanded[k])
+            else:
+                key = "zero before" if k < excitation[0] else "zero after"
+            groups.setdefault(key, []).append(k)
+    keys = ([k for k in groups if k == "zero before"]
+            + [k for k in groups if isinstance(k, tuple)]
+            + [k for k in groups if k == "zero after"])
+
+    def mean(values: np.ndarray) -> np.ndarray:
+        return np.array([np.mean(values[groups[k]], axis=0) for k in keys])
+
+    current = mean(data.current_a)
+    coil = data.coil
+    sequence = dataclasses.replace(
+        data, reading_nt=mean(data.reading_nt), current_a=current, field_nt=mean(data.field_nt),
+        ambient_nt=mean(data.ambient_nt),
+        coil_nt=coil_field_nt(current_a=current,
+                              constants_nt_per_a=[coil.constants_nt_per_a[a] for a in COIL_AXES],
+                              angles_deg=[coil.angles_deg[k] for k in ANGLE_KEYS]))
+    excitation = np.array([i for i, k in enumerate(keys) if isinstance(k, tuple)])
+    return sequence, excitation, keys
+
+
+@dataclass(frozen=True)
+class MagnetometerBudgetModel:
+    """Eq. 33 over the mean sequence as a function of the budget's inputs: each step's coil
+    currents ``I_<axis><k>`` and ambient ``B_E<k>``, each field vector's scalar reading
+    ``B<k>``, the scalar magnetometer's offset ``B_offset`` (common to all its readings), the
+    coil constants ``S_<axis>`` and angles ``alpha_<pair>``; the device's readings are the
+    data (their scatter is the type A part)."""
+
+    sequence: MagnetometerData
+    excitation: np.ndarray
+
+    def quantities(self, x: Mapping[str, float]) -> np.ndarray:
+        """The reported quantities (MAGNETOMETER_QUANTITIES) at the inputs ``x``."""
+        n = len(self.sequence.field_nt)
+        current = np.array([[x[f"I_{a}{k}"] for a in COIL_AXES] for k in range(n)])
+        offset = x["B_offset"]
+        ambient = np.array([x[f"B_E{k}"] for k in range(n)]) + offset
+        field_nt = ambient.copy()
+        field_nt[self.excitation] = [x[f"B{k}"] + offset for k in self.excitation]
+        coil = dataclasses.replace(
+            self.sequence.coil, constants_nt_per_a={a: x[f"S_{a}"] for a in COIL_AXES},
+            angles_deg={k: x[f"alpha_{k}"] for k in ANGLE_KEYS})
+        data = dataclasses.replace(
+            self.sequence, current_a=current, field_nt=field_nt, ambient_nt=ambient, coil=coil,
+            coil_nt=coil_field_nt(current_a=current,
+                                  constants_nt_per_a=[coil.constants_nt_per_a[a]
+                                                      for a in COIL_AXES],
+                                  angles_deg=[coil.angles_deg[k] for k in ANGLE_KEYS]))
+        cal, _ = data.calibrate(np.arange(n), self.excitation)
+        return _quantities(cal)[0]
+
+
+@dataclass(frozen=True)
+class _OneQuantity:
+    """A model function: one reported quantity of the eq. 33 solve plus its type A input
+    (evaluated trial by trial)."""
+
+    model: MagnetometerBudgetModel
+    index: int
+    names: tuple[str, ...]
+
+    def __call__(self, values: Mapping[str, np.ndarray]) -> np.ndarray:
+        arrays = np.broadcast_arrays(*(np.asarray(values[n], dtype=float) for n in self.names))
+        out = np.empty(arrays[0].shape)
+        for at in np.ndindex(out.shape):
+            x = {n: float(a[at]) for n, a in zip(self.names, arrays)}
+            out[at] = self.model.quantities(x)[self.index] + x[REPEATABILITY_INPUT]
+        return out
+
+
+def magnetometer_budget_inputs(*, rows: Sequence[Mapping[str, Any]], sequence: MagnetometerData,
+                               excitation: np.ndarray) -> tuple[list[Input], dict[str, str]]:
+    """The type B inputs of the eq. 33 solve over ``sequence`` with each one's distribution
+    and scale from the budget row it comes from (estimates: the mean readings and the coil
+    parameters the solve used), and the row of each input."""
+    by_key = {row["key"]: row for row in rows}
+    needed = ["current", "magnetometer", "ambient_stability",
+              *(f"constant_{a}" for a in COIL_AXES), *(f"angle_{k}" for k in ANGLE_KEYS)]
+    if missing := [key for key in needed if key not in by_key]:
+        raise ValueError(f"the budget has no {', '.join(missing)} row")
+    inputs: list[Input] = []
+    row_of: dict[str, str] = {}
+
+    def add(key: str, name: str, estimate: float, *, reading: float, unit: str,
+            description: str) -> None:
+        inputs.append(_row_input(by_key[key], name, estimate, reading=reading, unit=unit,
+                                 description=description))
+        row_of[name] = key
+
+    n = len(sequence.field_nt)
+    for k in range(n):
+        for a, current in zip(COIL_AXES, sequence.current_a[k]):
+            add("current", f"I_{a}{k}", current, reading=abs(current), unit="A",
+                description=f"current in coil {a}, step {k} of the mean sequence (readback)")
+    for k in excitation:
+        add("ambient_stability", f"B{k}", sequence.field_nt[k], reading=sequence.field_nt[k],
+            unit="nT", description=f"scalar field, field vector {k} (ambient stability)")
+    for k in range(n):
+        add("ambient_stability", f"B_E{k}", sequence.ambient_nt[k],
+            reading=sequence.ambient_nt[k], unit="nT",
+            description=f"ambient field at step {k} (ambient stability)")
+    add("magnetometer", "B_offset", 0.0,
+        reading=float(np.mean(np.r_[sequence.field_nt[excitation], sequence.ambient_nt])),
+        unit="nT", description="scalar magnetometer offset common to all readings (accuracy)")
+    coil = sequence.coil
+    for a in COIL_AXES:
+        constant = coil.constants_nt_per_a[a]
+        add(f"constant_{a}", f"S_{a}", constant, reading=constant, unit="nT/A",
+            description=f"coil constant of axis {a}")
+    for key in ANGLE_KEYS:
+        angle = coil.angles_deg[key]
+        add(f"angle_{key}", f"alpha_{key}", angle, reading=angle, unit="deg",
+            description=f"angle between coil axes {key[0]} and {key[1]}")
+    return inputs, row_of
+
+
+def magnetometer_sensitivities(model: MagnetometerBudgetModel,
+                               inputs: Sequence[Input]) -> np.ndarray:
+    """∂(quantity)/∂(input) by central differences through the eq. 33 solve, shape
+    (inputs, quantities); the step is SENSITIVITY_STEP_PER_U of each input's u."""
+    x0 = {inp.name: inp.estimate for inp in inputs}
+    out = np.zeros((len(inputs), len(MAGNETOMETER_QUANTITIES)))
+    for i, inp in enumerate(inputs):
+        h = SENSITIVITY_STEP_PER_U * inp.standard_uncertainty
+        if not h > 0:
+            continue  # no uncertainty: no contribution, whatever its sensitivity
+        up = model.quantities(x0 | {inp.name: inp.estimate + h})
+        down = model.quantities(x0 | {inp.name: inp.estimate - h})
+        out[i] = (up - down) / (2 * h)
+    return out
+
+
+def _magnetometer_budgets(budget: RunBudget, data: MagnetometerData,
+                          used: Sequence[tuple[np.ndarray, np.ndarray]], commanded: np.ndarray,
+                          stats: Sequence[TypeA]) -> dict[str, dict[str, Any]]:
+    """Per reported quantity: its GUM budget (type B rows of the run's budget through the
+    eq. 33 solve at the mean sequence, and its type A repeatability)."""
+    try:
+        sequence, excitation, keys = _mean_sequence(data, used, commanded)
+        model = MagnetometerBudgetModel(sequence, excitation)
+        inputs, row_of = magnetometer_budget_inputs(rows=budget.rows, sequence=sequence,
+                                                    excitation=excitation)
+        sensitivities = magnetometer_sensitivities(model, inputs)
+    except (KeyError, ValueError) as exc:
+        raise ValueError(f"budget version {budget.version}: {exc}") from None
+    row_of = row_of | {REPEATABILITY_INPUT: "repeatability"}
+    readings = {"steps": [k if isinstance(k, str) else list(k) for k in keys],
+                "currents_a": sequence.current_a, "field_nt": sequence.field_nt,
+                "ambient_nt": sequence.ambient_nt, "reading_nt": sequence.reading_nt}
+    out = {}
+    for j, (name, type_a) in enumerate(zip(MAGNETOMETER_QUANTITIES, stats)):
+        unit = MAGNETOMETER_UNITS[name]
+        repeatability = _repeatability_input(
+            REPEATABILITY_INPUT, type_a.standard_uncertainty, type_a.degrees_of_freedom, unit,
+            f"repeatability of the mean {name} (type A)")
+        full = MeasurementModel(name, unit, (*inputs, repeatability),
+                                _OneQuantity(model, j, (*(i.name for i in inputs),
+                                                        REPEATABILITY_INPUT)))
+        gum = evaluate_budget(model=full, sensitivities=np.append(sensitivities[:, j], 1.0))
+        rows, table_inputs = _budget_tables(gum, full, row_of, budget.rows)
+        summary = {"estimate": gum.estimate, "unit": unit,
+                   "combined_standard_uncertainty": gum.combined_standard_uncertainty,
+                   "effective_degrees_of_freedom": gum.effective_degrees_of_freedom,
+                   "coverage_factor_95": gum.coverage_factor(p=0.95),
+                   "expanded_uncertainty_95": gum.expanded_uncertainty(p=0.95)}
+        out[name] = {
+            "gum": gum,
+            # per quantity: the rows' part (their notes and inputs are in the headline's)
+            "summary": summary | {"rows": [
+                {k: row[k] for k in ("key", "standard_uncertainty", "sensitivity",
+                                     "contribution", "share")} for row in rows]},
+            "details": {
+                "budget_id": budget.id, "version": budget.version,
+                "model": "thesis eq. 33 over the mean sequence of the repetitions (linear "
+                         "least squares per sensor axis); sensitivities by central "
+                         "differences through the solve",
+                "current_measured": "current source readback", "readings": readings,
+                **summary, "rows": rows, "inputs": table_inputs},
+        }
+    return out
+
+
 def solve_magnetometer(session: Session, run: Run) -> Result:
     record = StepRecord(session, run)
     coil = coil_parameters(run, COIL_AXES, with_angles=True)
@@ -600,7 +1321,8 @@ def solve_magnetometer(session: Session, run: Run) -> Result:
         time_s, _, _ = record.samples(f"dut_{component}_nt")
         dut.append(record.means(f"dut_{component}_nt", keep=~np.isin(time_s, overloaded)))
     reading = np.column_stack([d.mean for d in dut])
-    zero = np.all(record.commanded(COIL_AXES) == 0.0, axis=1)
+    commanded = record.commanded(COIL_AXES)
+    zero = np.all(commanded == 0.0, axis=1)
     measured = ((field.count > 0) & np.all(np.isfinite(currents), axis=1)
                 & np.all(np.isfinite(reading), axis=1))
     excited = ~zero & measured
@@ -624,7 +1346,7 @@ def solve_magnetometer(session: Session, run: Run) -> Result:
     zero_rows = np.flatnonzero(zero & measured)
 
     labels = list(dict.fromkeys(record.repetition[excited].tolist()))
-    rows, values, single_u, single_dof, excluded = [], [], None, math.nan, []
+    rows, values, single_u, single_dof, excluded, used = [], [], None, math.nan, [], []
     for label in labels:
         exc = np.flatnonzero(excited & (record.repetition == label))
         t = field.mid_time_s[exc]
@@ -646,6 +1368,7 @@ def solve_magnetometer(session: Session, run: Run) -> Result:
             continue
         value, u = _quantities(cal)
         values.append(value)
+        used.append((subset, exc))
         single_u, single_dof = u, float(cal.dof)
         row |= {"residual_rms_nt": cal.residual_rms_nt,
                 "ambient_direction_norm": None if direction is None
@@ -665,25 +1388,38 @@ def solve_magnetometer(session: Session, run: Run) -> Result:
     overall_value, overall_u = _quantities(overall)
 
     headline = stats[0]
-    coverage = certificate_coverage_factor(degrees_of_freedom=headline.degrees_of_freedom)
-    basis = ("type A: s/sqrt(n_eff) over the repetitions" if headline.n > 1 else
-             f"one repetition: u from the fit's residual scatter ({single_dof:g} degrees of "
-             "freedom per axis)")
+    type_a = ("type A: s/sqrt(n_eff) over the repetitions" if headline.n > 1 else
+              f"type A from one repetition: u from the fit's residual scatter ({single_dof:g} "
+              "degrees of freedom per axis)")
+    # The newest version of the run's budget (version 1 resolved now if nobody read it).
+    budget = budgets.run_budget(session, run, actor=None)
+    evaluated = _magnetometer_budgets(budget, data, used, commanded, stats)
+    gum = evaluated[MAGNETOMETER_QUANTITIES[0]]["gum"]
+    coverage = certificate_coverage_factor(degrees_of_freedom=gum.effective_degrees_of_freedom)
     by_name = dict(zip(MAGNETOMETER_QUANTITIES, stats))
-    return _result(run, quantity="magnetometer calibration", unit="1",
-                   value=headline.mean, u=headline.standard_uncertainty, coverage=coverage,
-                   details={
+    result = _result(run, quantity="magnetometer calibration", unit="1",
+                     value=headline.mean, u=gum.combined_standard_uncertainty,
+                     coverage=coverage, details={
         "method": "thesis eq. 33 per repetition in the coil system, without field nulling: "
                   "coil field from the coil system's constants and angles, ambient B_E from "
                   "the scalar magnetometer in the zero steps interpolated in time; linear "
-                  "least squares per sensor axis",
+                  "least squares per sensor axis; u of each quantity: the GUM budget of eq. 33 "
+                  "over the mean sequence with its type A repeatability and the type B rows of "
+                  f"the run's budget version {budget.version}",
         "headline": "value: the sensitivity of sensor axis U (output nT per nT of field, "
                     "dimensionless), mean over the repetitions; every quantity is in "
-                    "'quantities'",
-        "uncertainty_basis": basis + "; type B (coil parameters, currents, ambient) is "
-                                     "not included",
+                    "'quantities', each with its own budget",
+        "uncertainty_basis": f"GUM (JCGM 100): {type_a}, and type B (budget version "
+                             f"{budget.version}: currents, scalar magnetometer, ambient, coil "
+                             "constants and angles; sensitivities by central differences "
+                             "through the eq. 33 solve); effective degrees of freedom by "
+                             "Welch–Satterthwaite; no Monte Carlo",
         "n": headline.n,
-        "degrees_of_freedom": headline.degrees_of_freedom,
+        "n_effective": headline.n_effective,
+        "degrees_of_freedom": gum.effective_degrees_of_freedom,
+        "type_a": {"standard_uncertainty": headline.standard_uncertainty,
+                   "degrees_of_freedom": headline.degrees_of_freedom},
+        "budget": evaluated[MAGNETOMETER_QUANTITIES[0]]["details"],
         "sensitivities": [by_name[f"sensitivity_{a}"].mean for a in DUT_AXES],
         "offsets_nt": [by_name[f"offset_{a}_nt"].mean for a in DUT_AXES],
         "axis_angles_deg": {pair: by_name[f"angle_{pair}_deg"].mean
@@ -691,8 +1427,14 @@ def solve_magnetometer(session: Session, run: Run) -> Result:
         # Olsen's u1..u3 computed exactly from the fitted axes (see science.magnetometer).
         "olsen_deltas_deg": [by_name[f"delta{k}_deg"].mean for k in (1, 2, 3)],
         "quantities": {
-            name: {**s.details(), "per_repetition": [
-                None if r["repetition"] in refused else r[name] for r in rows]}
+            name: {**s.details(),
+                   "standard_uncertainty": evaluated[name]["gum"].combined_standard_uncertainty,
+                   "degrees_of_freedom": evaluated[name]["gum"].effective_degrees_of_freedom,
+                   "type_a": {"standard_uncertainty": s.standard_uncertainty,
+                              "degrees_of_freedom": s.degrees_of_freedom},
+                   "budget": evaluated[name]["summary"],
+                   "per_repetition": [None if r["repetition"] in refused else r[name]
+                                      for r in rows]}
             for name, s in by_name.items()
         },
         "repetition_time_s": [r["time_s"] for r in rows],
@@ -720,6 +1462,8 @@ def solve_magnetometer(session: Session, run: Run) -> Result:
         "notes": [*coil.notes, *_type_a_note(headline)],
         **record.details(field),
     })
+    result.budget_id = budget.id
+    return result
 
 
 # -- ambient survey (SCIENCE §5) ----------------------------------------------------------
@@ -756,8 +1500,16 @@ def solve_ambient_survey(session: Session, run: Run) -> Result:
         basis = "one window: its variation between windows is unknown; u stated as 100 %"
         notes.append("a single window: survey longer for a meaningful typical value")
     coverage = certificate_coverage_factor(degrees_of_freedom=dof)
-    return _result(run, quantity="ambient field variation u(B)", unit="nT",
-                   value=survey.u_field_typical_nt, u=u, coverage=coverage, details={
+    mean_field = float(np.mean(values[use]))
+    site = run.coil_system.site
+    site_survey = site is not None and 0 < mean_field <= MAX_SURVEY_FIELD_NT
+    if site is not None:
+        notes.append(f"added to the surveys of site {site.name!r}: the mean total field and "
+                     f"the largest {window_s:g} s peak-to-peak" if site_survey else
+                     f"not added to the surveys of site {site.name!r}: the mean total field "
+                     f"{mean_field:g} nT is not a field a site has")
+    result = _result(run, quantity="ambient field variation u(B)", unit="nT",
+                     value=survey.u_field_typical_nt, u=u, coverage=coverage, details={
         "method": "peak-to-peak of the scalar record in windows → u(B) = pp/(2√3) "
                   "(rectangular); value: the typical (median) window",
         "uncertainty_basis": basis,
@@ -777,10 +1529,41 @@ def solve_ambient_survey(session: Session, run: Run) -> Result:
         "quietest_hour_utc": survey.quietest_hour,
         "hourly_median_peak_to_peak_nt": survey.hourly_median_pp_nt,
         "hourly_windows": survey.hourly_count,
-        "mean_field_nt": float(np.mean(values[use])),
+        "mean_field_nt": mean_field,
+        "site_id": site.id if site_survey else None,
         "notes": notes,
         **record.details(readings),
     })
+    if site_survey:
+        session.add(result)  # flushed with the survey (solve() adds it anyway)
+        in_use = time_s[use]
+        _add_site_survey(session, run, site, measured_at=record.time((in_use[0] + in_use[-1]) / 2),
+                         magnitude_nt=mean_field,
+                         noise_peak_to_peak_nt=float(survey.max_peak_to_peak_nt),
+                         window_s=window_s)
+    return result
+
+
+#: a survey mean above this is no site's field (the registry refuses it), nT
+MAX_SURVEY_FIELD_NT = 200_000.0
+
+
+def _add_site_survey(session: Session, run: Run, site: Site, *, measured_at: datetime,
+                     magnitude_nt: float, noise_peak_to_peak_nt: float,
+                     window_s: float) -> SiteSurvey:
+    """The site's ambient field as the survey run found it (history, audited)."""
+    survey = SiteSurvey(site_id=site.id, measured_at=measured_at, magnitude_nt=magnitude_nt,
+                        noise_peak_to_peak_nt=noise_peak_to_peak_nt, source="run",
+                        run_id=run.id,
+                        note=f"ambient survey run {run.id}: mean total field, largest "
+                             f"{window_s:g} s peak-to-peak")
+    session.add(survey)
+    session.flush()
+    audit.record(session, actor=None, action="create", entity=survey, changes={
+        "site_id": site.id, "run_id": run.id, "source": "run",
+        "measured_at": measured_at.astimezone(UTC).isoformat(), "magnitude_nt": magnitude_nt,
+        "noise_peak_to_peak_nt": noise_peak_to_peak_nt})
+    return survey
 
 
 # -- the solve task ----------------------------------------------------------------------
