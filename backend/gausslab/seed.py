@@ -146,7 +146,9 @@ def _seed_instruments(session: Session) -> None:
             lab_service.update_instrument(session, instrument.id, InstrumentUpdate(
                 version=instrument.version, connection=connection, accuracy=accuracy),
                 actor=None)
-        if kind == InstrumentKind.shunt and not instrument.certificates:
+        if not instrument.certificates:  # each standard traceable through a certificate
+            received = (DEMO_SHUNT_CERTIFICATE if kind == InstrumentKind.shunt else {
+                "issuer": "Gausslab demo calibration service",
+                "certificate_number": f"DEMO-{serial}-001", "values": []})
             lab_service.add_certificate(session, instrument.id, InstrumentCertificateCreate(
-                **DEMO_SHUNT_CERTIFICATE, calibration_date=today - timedelta(days=30)),
-                actor=None)
+                **received, calibration_date=today - timedelta(days=30)), actor=None)

@@ -310,3 +310,25 @@ def test_signatures_in_headers_are_base64_ed25519(people):
     assert len(base64.b64decode(response.headers["x-signature-ed25519"])) == 64
     document = json.loads(response.content)
     assert "No reference standard" in document["traceability_statement"]
+
+
+def test_an_amendment_keeps_what_it_does_not_restate(people):
+    old = issue(people, approved_run(people), {
+        "customer": {"name": "Geophysical Institute", "address": ["Observatory road 3"]},
+        "item_identification": "B1-X/2026"})
+    new = post(people["signer"], f"/api/v1/certificates/{old['id']}/amend",
+               {"reason": "manufacturer added", "item_manufacturer": "Braunbek Coils"}).json()
+    document = json.loads(get(people["tech"], f"/api/v1/certificates/{new['id']}/json").content)
+    assert document["customer"]["name"] == "Geophysical Institute"
+    assert document["customer"]["address"] == ["Observatory road 3"]
+    assert document["item_identification"] == "B1-X/2026"
+    assert document["item_manufacturer"] == "Braunbek Coils"
+    assert document["replaces"] == old["number"]
+    assert document["amendment_reason"] == "manufacturer added"
+    assert new["procedure"] == "coil_constant" and new["quantity"] == "coil constant"
+
+
+def test_verification_by_number_ignores_case_and_blanks(people):
+    certificate = issue(people, approved_run(people))
+    found = get({}, f"/api/v1/verify/ {certificate['number'].lower()} ").json()
+    assert found["found"] and found["number"] == certificate["number"]

@@ -11,7 +11,7 @@ the token put back into sessionStorage by an init script.
 
 import os
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -93,6 +93,28 @@ def page(browser, live_server, bearer_token) -> Iterator[Page]:
     )
     yield context.new_page()
     context.close()
+
+
+@pytest.fixture
+def page_as(browser, live_server) -> Iterator[Callable[[str], tuple[Page, str]]]:
+    """Log a new user of a role in through the login page, in a context of its own (a second
+    person beside the demo technician): ``page, email = page_as("reviewer")``."""
+    from tests.helpers import make_user
+
+    contexts: list[BrowserContext] = []
+
+    def open_page(role: str) -> tuple[Page, str]:
+        email, password = make_user(role)
+        context = new_context(browser, live_server)
+        contexts.append(context)
+        page = context.new_page()
+        log_in(page, email, password)
+        expect(page.get_by_role("heading", name="Coil systems", level=1)).to_be_visible()
+        return page, email
+
+    yield open_page
+    for context in contexts:
+        context.close()
 
 
 @pytest.hookimpl(wrapper=True)

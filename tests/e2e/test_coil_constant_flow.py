@@ -1,5 +1,7 @@
 """End to end in a real browser: start a coil-constant run on the virtual lab, watch it,
-read the result, issue the certificate and check the downloaded PDF."""
+read the result; the technician submits it for review, a reviewer approves it and a signer
+issues the certificate (each logged in through the login page in a browser of their own);
+check the downloaded PDF."""
 
 import re
 import time
@@ -37,7 +39,7 @@ def plotted_points(page: Page) -> list[int]:
     return plot.evaluate("el => (el.data || []).map(trace => trace.x.length)")
 
 
-def test_coil_constant_run_live_result_and_certificate(page: Page):
+def test_coil_constant_run_live_result_and_certificate(page: Page, page_as):
     open_demo_coil_system(page)
     expect(page.get_by_text("Maximum current of axis X: 1.2 A")).to_be_visible()
     start_run(page, axis="X", current_a="0.95", repetitions="20")
@@ -74,19 +76,53 @@ def test_coil_constant_run_live_result_and_certificate(page: Page):
     assert abs(constant - EXPECTED_CONSTANT_NT_PER_A) / EXPECTED_CONSTANT_NT_PER_A < 0.005
     assert int(match["n"]) == 20
     assert 0 < float(match["u"]) < float(match["U"])
-    # 20 repetitions give at most 19 degrees of freedom: k from the t-distribution, >= 2.14.
+    # The run's budget (no instruments bound: the current sources' readback, 200 ppm
+    # rectangular) dominates the type A part, so ν_eff is large and k = 2 (normal).
     k = match["k"]
-    assert float(k) >= 2.14
+    assert float(k) == 2.0
     expect(page.get_by_role("figure", name="Per-repetition coil constant")).to_be_visible()
+    expect(page.get_by_role("figure", name="Residuals of the coil constant")).to_be_visible()
+    expect(page.get_by_role("figure", name="Monte Carlo distribution of the coil constant")).to_contain_text(
+        "95 % interval, shortest")
+    run_url = page.url
 
-    # Certificate: issue, then download the PDF through the app (bearer header, blob URL).
-    page.get_by_role("button", name="Issue certificate").click()
-    download_button = page.get_by_role("button", name="Download certificate PDF")
+    # Review, four eyes: the technician (the operator) submits the run ...
+    review = page.get_by_role("region", name="Review")
+    review.get_by_label("Comment for the reviewer (optional)").fill("20 repetitions, quiet ambient")
+    review.get_by_role("button", name="Submit for review").click()
+    expect(review).to_contain_text("awaiting review")
+    expect(review.get_by_role("table")).to_contain_text("submitted for review")
+    expect(page.get_by_role("region", name="Certificate")).to_contain_text("once a reviewer has approved")
+    expect(page.get_by_role("button", name="Issue certificate")).to_have_count(0)
+
+    # ... a reviewer approves it: the coil system's next parameter version ...
+    reviewer, reviewer_email = page_as("reviewer")
+    reviewer.goto(run_url)
+    decision = reviewer.get_by_role("region", name="Review")
+    decision.get_by_label("Review comment").fill("Budget and repeatability checked")
+    decision.get_by_role("button", name="Approve").click()
+    expect(decision).to_contain_text("Approved by a second person")
+    expect(decision.get_by_role("link", name=re.compile(r"coil system parameter version \d+"))).to_be_visible()
+    history = decision.get_by_role("table")
+    expect(history).to_contain_text(reviewer_email)
+    expect(history).to_contain_text("Budget and repeatability checked")
+    expect(reviewer.get_by_role("region", name="Certificate")).to_contain_text("a signer issues")
+
+    # ... and a signer issues the certificate, then downloads the PDF through the app (bearer
+    # header, blob URL).
+    signer, signer_email = page_as("signer")
+    signer.goto(run_url)
+    certificate = signer.get_by_role("region", name="Certificate")
+    certificate.get_by_label("Customer name").fill("Observatory Example")
+    certificate.get_by_label("Customer address").fill("Main Street 1\n12345 Example")
+    certificate.get_by_role("button", name="Issue certificate").click()
+    download_button = certificate.get_by_role("button", name="Download certificate PDF")
     expect(download_button).to_be_visible()
-    certificate = page.get_by_role("region", name="Certificate")
     number = certificate.get_by_role("definition").first.inner_text().strip()
-    assert number
-    with page.expect_download() as download_info:
+    assert re.fullmatch(r"GL-\d{4}-\d{6}", number), number
+    expect(certificate).to_contain_text("valid")
+    expect(certificate).to_contain_text(signer_email)
+    with signer.expect_download() as download_info:
         download_button.click()
     download = download_info.value
     assert download.suggested_filename == f"{number}.pdf"
@@ -94,7 +130,8 @@ def test_coil_constant_run_live_result_and_certificate(page: Page):
     assert number in text
     # The certificate shows the digits the screen showed (one rounding rule, GUM 7.2.6).
     assert f"{match['value']} nT/A ± {match['U']} nT/A" in text
-    assert f"k = {k}" in text and "t-distribution" in text
+    assert f"k = {k}" in text and "normal distribution" in text
+    assert "Observatory Example" in text
 
 
 def test_current_above_the_axis_maximum_shows_the_servers_message(page: Page):

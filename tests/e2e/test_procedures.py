@@ -20,12 +20,12 @@ def open_demo_coil_system(page: Page) -> None:
 
 
 def fill_orthogonality(page: Page, *, currents: tuple[str, str], repetitions: str,
-                       dwell_s: str) -> None:
+                       dwell_s: str, axes: tuple[str, str] = ("X", "Y")) -> None:
     page.get_by_label("Procedure").select_option("orthogonality")
-    page.get_by_label("First axis").select_option("X")
-    page.get_by_label("Second axis").select_option("Y")
-    page.get_by_label("Current on X (A)", exact=True).fill(currents[0])
-    page.get_by_label("Current on Y (A)", exact=True).fill(currents[1])
+    page.get_by_label("First axis").select_option(axes[0])
+    page.get_by_label("Second axis").select_option(axes[1])
+    page.get_by_label(f"Current on {axes[0]} (A)", exact=True).fill(currents[0])
+    page.get_by_label(f"Current on {axes[1]} (A)", exact=True).fill(currents[1])
     page.get_by_label("Repetitions").fill(repetitions)
     page.get_by_label("Dwell per step (s)").fill(dwell_s)
 
@@ -83,10 +83,13 @@ def test_orthogonality_run_live_then_aborted(page: Page):
 
 def test_orthogonality_sequence_out_of_range_is_refused_with_the_servers_message(page: Page):
     open_demo_coil_system(page)
-    fill_orthogonality(page, currents=("1.2", "1.2"), repetitions="2", dwell_s="20")
+    # X and Z at 1.2 A add to the site's ambient vector (the demo site has the PTB preset's
+    # field, inclination 67.5°): about 129 µT, above the GSM-19's 120 µT
+    fill_orthogonality(page, currents=("1.2", "1.2"), repetitions="2", dwell_s="20",
+                       axes=("X", "Z"))
     page.get_by_role("button", name="Start run").click()
     alert = page.get_by_role("alert")
     expect(alert).to_contain_text("The run was not started")
-    expect(alert).to_contain_text("could reach")
+    expect(alert).to_contain_text("would total")
     expect(alert).to_contain_text("lower the current")
     expect(page).to_have_url(re.compile(r"/coil-systems/\d+$"))

@@ -160,3 +160,15 @@ def test_certificate_coverage_factor(dof, k, basis):
 
     stated = certificate_coverage_factor(degrees_of_freedom=dof)
     assert stated.k == k and basis in stated.basis
+
+
+def test_the_stated_coverage_says_large_degrees_of_freedom_plainly():
+    from gausslab.science.gum import certificate_coverage_factor
+
+    assert "effective degrees of freedom above 10 000" in certificate_coverage_factor(
+        degrees_of_freedom=3_783_648_341.5).basis
+    assert "effective degrees of freedom 812)" in certificate_coverage_factor(
+        degrees_of_freedom=812.4).basis
+    # k for ν = 6 at p = 95.45 %: 2.52 (GUM Table G.2)
+    assert "k = 2.52 from the t-distribution with 6.0 effective" in certificate_coverage_factor(
+        degrees_of_freedom=6.0).basis

@@ -110,7 +110,8 @@ def test_the_sensitivities_are_those_of_the_solve(db_session, fluxgate_world):  
     assert base.state == moved.state == "solved", (base.error, moved.error)
     for name in ("sensitivity_U", "sensitivity_V", "angle_UV_deg", "offset_U_nt"):
         rows = rows_by_key(base.result.details["quantities"][name]["budget"]["rows"])
-        predicted = rows["constant_X"]["sensitivity"] * d_s + rows["angle_XY"]["sensitivity"] * d_alpha
+        predicted = (rows["constant_X"]["sensitivity"] * d_s
+                     + rows["angle_XY"]["sensitivity"] * d_alpha)
         change = (moved.result.details["quantities"][name]["value"]
                   - base.result.details["quantities"][name]["value"])
         assert change == pytest.approx(predicted, rel=0.02, abs=1e-12), name

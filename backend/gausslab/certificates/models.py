@@ -53,6 +53,18 @@ class Certificate(Base):
         return self.result.run_id
 
     @property
+    def procedure(self) -> str:
+        return self.result.run.procedure
+
+    @property
+    def coil_system_name(self) -> str:
+        return self.result.run.coil_system.name
+
+    @property
+    def quantity(self) -> str:
+        return self.result.quantity
+
+    @property
     def replaces_number(self) -> str | None:
         return self.replaces.number if self.replaces else None
 

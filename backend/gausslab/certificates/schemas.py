@@ -48,6 +48,9 @@ class CertificateRead(BaseModel):
     revocation_reason: str | None
     revoked_at: datetime | None
     run_id: int
+    procedure: str
+    coil_system_name: str
+    quantity: str
 
 
 class VerifiedFile(BaseModel):

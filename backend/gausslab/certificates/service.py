@@ -73,6 +73,7 @@ def _uncertainty_statement(result: Result) -> str:
         budget = details["budget"] if isinstance(details["budget"], dict) else {}
         n_eff = details.get("n_effective")
         type_a = (f", s/√n_eff with n_eff = {n_eff:.1f}" if isinstance(n_eff, int | float)
+                  and n_eff > 1 else ", from the fit's residuals" if details.get("n") == 1
                   else "")
         version = f" (version {budget['version']})" if budget.get("version") else ""
         return ("The expanded uncertainty U = k·u combines the repeatability of the "
@@ -289,8 +290,23 @@ def amend(session: Session, certificate_id: int, *, issued_by: User, reason: str
         raise Conflict(f"certificate {old.number} is {old.status}; only a valid certificate "
                        "can be amended")
     run = runs_service.get_run(session, old.result.run_id)
-    return _issue(session, run, issued_by=issued_by, request=request, replaces=old,
-                  reason=reason)
+    return _issue(session, run, issued_by=issued_by, request=_carried_over(old, request),
+                  replaces=old, reason=reason)
+
+
+def _carried_over(old: Certificate, request: CertificateRequest) -> CertificateRequest:
+    """What the amendment does not restate is as the replaced certificate said it."""
+    if old.json_document is None:
+        return request
+    said = json.loads(old.json_document)
+    customer = said.get("customer") or {}
+    given = request.model_dump(exclude_unset=True, exclude_none=True)
+    return CertificateRequest.model_validate({
+        "customer": {"name": customer.get("name"), "address": customer.get("address") or []}
+        if customer.get("name") else None,
+        "item_identification": said.get("item_identification"),
+        "item_manufacturer": said.get("item_manufacturer"),
+    } | {k: v for k, v in given.items() if k in CertificateRequest.model_fields})
 
 
 def revoke(session: Session, certificate_id: int, *, revoked_by: User, reason: str
@@ -352,7 +368,9 @@ FILES = ("pdf", "dcc_xml", "json_document")
 
 
 def find_by_number(session: Session, number: str) -> Certificate | None:
-    return session.scalar(select(Certificate).where(Certificate.number == number.strip()))
+    """By number, whatever its case and surrounding blanks (numbers are GL-YYYY-NNNNNN)."""
+    return session.scalar(select(Certificate).where(
+        func.upper(Certificate.number) == number.strip().upper()))
 
 
 def find_by_file(session: Session, content: bytes) -> tuple[Certificate | None, str, str]:

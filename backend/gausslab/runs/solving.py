@@ -1110,6 +1110,8 @@ MAGNETOMETER_UNITS = {name: "1" if name.startswith("sensitivity") else
                       for name in MAGNETOMETER_QUANTITIES}
 #: central differences through the eq. 33 solve: the step is this share of the input's u
 SENSITIVITY_STEP_PER_U = 1e-3
+#: the type A input of each quantity: the repeatability of its mean over the repetitions
+QUANTITY_REPEATABILITY_INPUT = "rep"
 
 
 def _mean_sequence(data: MagnetometerData, used: Sequence[tuple[np.ndarray, np.ndarray]],
@@ -1192,7 +1194,7 @@ class _OneQuantity:
         out = np.empty(arrays[0].shape)
         for at in np.ndindex(out.shape):
             x = {n: float(a[at]) for n, a in zip(self.names, arrays)}
-            out[at] = self.model.quantities(x)[self.index] + x[REPEATABILITY_INPUT]
+            out[at] = self.model.quantities(x)[self.index] + x[QUANTITY_REPEATABILITY_INPUT]
         return out
 
 
@@ -1271,7 +1273,7 @@ def _magnetometer_budgets(budget: RunBudget, data: MagnetometerData,
         sensitivities = magnetometer_sensitivities(model, inputs)
     except (KeyError, ValueError) as exc:
         raise ValueError(f"budget version {budget.version}: {exc}") from None
-    row_of = row_of | {REPEATABILITY_INPUT: "repeatability"}
+    row_of = row_of | {QUANTITY_REPEATABILITY_INPUT: "repeatability"}
     readings = {"steps": [k if isinstance(k, str) else list(k) for k in keys],
                 "currents_a": sequence.current_a, "field_nt": sequence.field_nt,
                 "ambient_nt": sequence.ambient_nt, "reading_nt": sequence.reading_nt}
@@ -1279,11 +1281,11 @@ def _magnetometer_budgets(budget: RunBudget, data: MagnetometerData,
     for j, (name, type_a) in enumerate(zip(MAGNETOMETER_QUANTITIES, stats)):
         unit = MAGNETOMETER_UNITS[name]
         repeatability = _repeatability_input(
-            REPEATABILITY_INPUT, type_a.standard_uncertainty, type_a.degrees_of_freedom, unit,
-            f"repeatability of the mean {name} (type A)")
+            QUANTITY_REPEATABILITY_INPUT, type_a.standard_uncertainty,
+            type_a.degrees_of_freedom, unit, f"repeatability of the mean {name} (type A)")
+        names = (*(i.name for i in inputs), QUANTITY_REPEATABILITY_INPUT)
         full = MeasurementModel(name, unit, (*inputs, repeatability),
-                                _OneQuantity(model, j, (*(i.name for i in inputs),
-                                                        REPEATABILITY_INPUT)))
+                                _OneQuantity(model, j, names))
         gum = evaluate_budget(model=full, sensitivities=np.append(sensitivities[:, j], 1.0))
         rows, table_inputs = _budget_tables(gum, full, row_of, budget.rows)
         summary = {"estimate": gum.estimate, "unit": unit,

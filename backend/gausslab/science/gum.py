@@ -130,7 +130,11 @@ def certificate_coverage_factor(*, degrees_of_freedom: float) -> StatedCoverage:
 
 
 def _dof_text(degrees_of_freedom: float) -> str:
-    return "infinite" if math.isinf(degrees_of_freedom) else f"{degrees_of_freedom:.1f}"
+    if math.isinf(degrees_of_freedom):
+        return "infinite"
+    if degrees_of_freedom >= 10_000:  # a type A part too small to count: say so, not 10 digits
+        return "above 10 000"
+    return f"{degrees_of_freedom:.1f}" if degrees_of_freedom < 100 else f"{degrees_of_freedom:.0f}"
 
 
 def welch_satterthwaite(*, contributions: np.ndarray, degrees_of_freedom: np.ndarray,

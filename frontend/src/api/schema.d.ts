@@ -121,6 +121,49 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/budget-templates": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Budget Templates
+         * @description The budget templates, newest version first (by default only the newest of each
+         *     procedure). The built-in defaults are version 1 of each procedure.
+         */
+        get: operations["list_budget_templates_api_v1_budget_templates_get"];
+        put?: never;
+        /**
+         * Create Budget Template
+         * @description A new version of a procedure's template; runs created from now on resolve their
+         *     budget from it. ``based_on_version`` is the newest version read (else 409).
+         */
+        post: operations["create_budget_template_api_v1_budget_templates_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/budget-templates/{template_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Get Budget Template */
+        get: operations["get_budget_template_api_v1_budget_templates__template_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/calculate/coil-constant": {
         parameters: {
             query?: never;
@@ -201,6 +244,26 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/certificates": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Certificates
+         * @description Issued certificates, newest first: the auditors' portal.
+         */
+        get: operations["list_certificates_api_v1_certificates_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/certificates/{certificate_id}": {
         parameters: {
             query?: never;
@@ -218,15 +281,56 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
-    "/api/v1/certificates/{certificate_id}/pdf": {
+    "/api/v1/certificates/{certificate_id}/amend": {
         parameters: {
             query?: never;
             header?: never;
             path?: never;
             cookie?: never;
         };
-        /** Download Pdf */
-        get: operations["download_pdf_api_v1_certificates__certificate_id__pdf_get"];
+        get?: never;
+        put?: never;
+        /**
+         * Amend Certificate
+         * @description A new certificate replacing this one (DCC ``reportAmendedSubstituted``); the old one
+         *     is kept, unchanged, and verifies as "amended".
+         */
+        post: operations["amend_certificate_api_v1_certificates__certificate_id__amend_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/certificates/{certificate_id}/revoke": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /** Revoke Certificate */
+        post: operations["revoke_certificate_api_v1_certificates__certificate_id__revoke_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/certificates/{certificate_id}/{rendering}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Download
+         * @description One rendering exactly as issued, with its hash and signature in the headers.
+         */
+        get: operations["download_api_v1_certificates__certificate_id___rendering__get"];
         put?: never;
         post?: never;
         delete?: never;
@@ -262,6 +366,175 @@ export interface paths {
         };
         /** Get Coil System */
         get: operations["get_coil_system_api_v1_coil_systems__coil_system_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        /**
+         * Update Coil System
+         * @description Change the name, description, site or geometry; ``version`` is the one read (stale:
+         *     409).
+         */
+        patch: operations["update_coil_system_api_v1_coil_systems__coil_system_id__patch"];
+        trace?: never;
+    };
+    "/api/v1/coil-systems/{coil_system_id}/homogeneity-map": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Homogeneity Map
+         * @description The relative deviation (ppm) of the axis's field component along it from its value
+         *     at the centre, in a plane through the centre (x, y, z along the axes X, Y, Z), from the
+         *     kind's standard winding at the system's geometry; 422 without a geometry.
+         */
+        get: operations["get_homogeneity_map_api_v1_coil_systems__coil_system_id__homogeneity_map_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/coil-systems/{coil_system_id}/parameter-sets": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Parameter Sets
+         * @description The calibrated parameter versions, oldest first: the newest is in force.
+         */
+        get: operations["list_parameter_sets_api_v1_coil_systems__coil_system_id__parameter_sets_get"];
+        put?: never;
+        /**
+         * Create Parameter Set
+         * @description Approve a new version of the calibrated parameters (e.g. from a joint fit); the
+         *     constants and angles not given are carried forward from the version in force. The
+         *     approver may not be the operator of a source run (four eyes).
+         */
+        post: operations["create_parameter_set_api_v1_coil_systems__coil_system_id__parameter_sets_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/coil-systems/{coil_system_id}/parameter-sets/from-runs": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Parameter Set From Runs
+         * @description Approve a new version from solved runs of the coil system: each coil-constant
+         *     result sets its axis's constant, each orthogonality result its pair's angle; the rest
+         *     is carried forward. The approver may not be the operator of a run (four eyes).
+         */
+        post: operations["parameter_set_from_runs_api_v1_coil_systems__coil_system_id__parameter_sets_from_runs_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/comparisons": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** List Comparisons */
+        get: operations["list_comparisons_api_v1_comparisons_get"];
+        put?: never;
+        /** Create Comparison */
+        post: operations["create_comparison_api_v1_comparisons_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/comparisons/{comparison_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Comparison
+         * @description The entries, and per measurand each entry's difference and E_n against the
+         *     reference (uncertainties at k = 2).
+         */
+        get: operations["get_comparison_api_v1_comparisons__comparison_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/comparisons/{comparison_id}/entries": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /** Add Entry */
+        post: operations["add_entry_api_v1_comparisons__comparison_id__entries_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/comparisons/{comparison_id}/import": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Import Entries
+         * @description Another laboratory's results from a CSV file; nothing is stored if a row is bad
+         *     (422 naming the line).
+         */
+        post: operations["import_entries_api_v1_comparisons__comparison_id__import_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/comparisons/{comparison_id}/report.pdf": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Download Report */
+        get: operations["download_report_api_v1_comparisons__comparison_id__report_pdf_get"];
         put?: never;
         post?: never;
         delete?: never;
@@ -324,8 +597,9 @@ export interface paths {
         head?: never;
         /**
          * Update Instrument
-         * @description Change the status (e.g. sent_for_calibration, out_of_service) or the calibration
-         *     interval; only an active instrument in calibration may be used in a run.
+         * @description Change the status (e.g. sent_for_calibration, out_of_service), the calibration
+         *     interval, the connection or the accuracy specification (null clears the last two); only
+         *     an active instrument in calibration may be used in a run.
          */
         patch: operations["update_instrument_api_v1_instruments__instrument_id__patch"];
         trace?: never;
@@ -346,6 +620,32 @@ export interface paths {
          *     certificate's due date (given, or calibration_date + calibration_interval_days).
          */
         post: operations["add_instrument_certificate_api_v1_instruments__instrument_id__certificates_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/instruments/{instrument_id}/certificates/{certificate_id}/file": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Download Certificate File
+         * @description The certificate document as received (attachment), with its SHA-256 in
+         *     X-Content-SHA256; 404 when none is stored.
+         */
+        get: operations["download_certificate_file_api_v1_instruments__instrument_id__certificates__certificate_id__file_get"];
+        /**
+         * Attach Certificate File
+         * @description Store the certificate document received, with its SHA-256. It is stored once: a
+         *     second upload is a 409 (a corrected certificate is a new certificate).
+         */
+        put: operations["attach_certificate_file_api_v1_instruments__instrument_id__certificates__certificate_id__file_put"];
+        post?: never;
         delete?: never;
         options?: never;
         head?: never;
@@ -460,6 +760,76 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/runs/{run_id}/approve": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Approve Run
+         * @description Approve a submitted run (not one's own: four eyes). A coil-constant or orthogonality
+         *     result becomes the coil system's next parameter version.
+         */
+        post: operations["approve_run_api_v1_runs__run_id__approve_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/runs/{run_id}/budget": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Run Budget
+         * @description The run's newest budget version. Version 1 is resolved on the first read from the
+         *     procedure's newest template and the run's instruments (accuracy), certificates in force,
+         *     site (ambient noise) and coil parameters; each row's note says where its value came
+         *     from.
+         */
+        get: operations["get_run_budget_api_v1_runs__run_id__budget_get"];
+        put?: never;
+        /**
+         * Create Run Budget Version
+         * @description Edit the run's budget before it is solved: a new version (``version`` is the one
+         *     read, else 409). A row whose value changed becomes ``entered``. Once the solve has
+         *     started the budget is fixed (409).
+         */
+        post: operations["create_run_budget_version_api_v1_runs__run_id__budget_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/runs/{run_id}/budget/versions": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Run Budget Versions
+         * @description Every version of the run's budget, oldest first.
+         */
+        get: operations["list_run_budget_versions_api_v1_runs__run_id__budget_versions_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/runs/{run_id}/certificate": {
         parameters: {
             query?: never;
@@ -469,7 +839,11 @@ export interface paths {
         };
         get?: never;
         put?: never;
-        /** Issue Certificate */
+        /**
+         * Issue Certificate
+         * @description Issue the certificate of an approved run: PDF, DCC XML and JSON, each hashed and
+         *     signed. Asking again returns the certificate in force.
+         */
         post: operations["issue_certificate_api_v1_runs__run_id__certificate_post"];
         delete?: never;
         options?: never;
@@ -580,6 +954,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/runs/{run_id}/record.iaga2002": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Record Iaga2002
+         * @description The magnetometer record (F; X, Y, Z when recorded) in the INTERMAGNET exchange
+         *     format IAGA-2002, streamed; it can be imported again.
+         */
+        get: operations["get_record_iaga2002_api_v1_runs__run_id__record_iaga2002_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/v1/runs/{run_id}/resume": {
         parameters: {
             query?: never;
@@ -594,6 +989,46 @@ export interface paths {
          * @description Resume a paused run from its last complete repetition.
          */
         post: operations["resume_run_api_v1_runs__run_id__resume_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/runs/{run_id}/return": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Return Run
+         * @description Send a submitted run back to the technician with comments (it is solved again).
+         */
+        post: operations["return_run_api_v1_runs__run_id__return_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/runs/{run_id}/reviews": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Reviews
+         * @description The run's review history, oldest first.
+         */
+        get: operations["list_reviews_api_v1_runs__run_id__reviews_get"];
+        put?: never;
+        post?: never;
         delete?: never;
         options?: never;
         head?: never;
@@ -640,10 +1075,202 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/v1/runs/{run_id}/submit": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Submit Run
+         * @description Ask for review of a solved run.
+         */
+        post: operations["submit_run_api_v1_runs__run_id__submit_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/sites": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Sites
+         * @description Sites by name, each with its ambient field in force (the newest value of each
+         *     surveyed quantity).
+         */
+        get: operations["list_sites_api_v1_sites_get"];
+        put?: never;
+        /** Create Site */
+        post: operations["create_site_api_v1_sites_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/sites/{site_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Get Site
+         * @description The site with its ambient surveys, newest first.
+         */
+        get: operations["get_site_api_v1_sites__site_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        /**
+         * Update Site
+         * @description Change the fields given; ``version`` is the one read (stale: 409).
+         */
+        patch: operations["update_site_api_v1_sites__site_id__patch"];
+        trace?: never;
+    };
+    "/api/v1/sites/{site_id}/surveys": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Site Surveys
+         * @description The ambient field surveyed at the site over time, newest first.
+         */
+        get: operations["list_site_surveys_api_v1_sites__site_id__surveys_get"];
+        put?: never;
+        /**
+         * Add Site Survey
+         * @description Enter the ambient field measured at the site (e.g. from an observatory); surveys are
+         *     history and never changed. An ambient-survey run at the site adds one itself.
+         */
+        post: operations["add_site_survey_api_v1_sites__site_id__surveys_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/verify": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Verify File
+         * @description Whether a file is, byte for byte, one this laboratory issued (by its SHA-256), and
+         *     the certificate's status.
+         */
+        post: operations["verify_file_api_v1_verify_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/verify/public-key": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Public Key
+         * @description The laboratory's Ed25519 public key that verifies every certificate's signatures.
+         */
+        get: operations["public_key_api_v1_verify_public_key_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/v1/verify/{number}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Verify Number
+         * @description What the laboratory's records say about a certificate number.
+         */
+        get: operations["verify_number_api_v1_verify__number__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /**
+         * Absolute
+         * @description A fixed bound, e.g. a magnetometer's absolute accuracy or an offset.
+         */
+        Absolute: {
+            /**
+             * Coverage Factor
+             * @description k of a normal term (ignored for a rectangular one)
+             * @default 2
+             */
+            coverage_factor: number;
+            /**
+             * Distribution
+             * @description rectangular: the term is a bound (half-width a, u = a/√3); normal: an expanded uncertainty U with coverage_factor k (u = U/k)
+             * @default rectangular
+             * @enum {string}
+             */
+            distribution: "rectangular" | "normal";
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            kind: "absolute";
+            /**
+             * Note
+             * @default
+             * @example 1 year, 23 °C ± 5 °C
+             */
+            note: string;
+            /**
+             * Unit
+             * @example nT
+             */
+            unit: string;
+            /**
+             * Value
+             * @example 0.1
+             */
+            value: number;
+        };
         /**
          * AmbientSurveyRunCreate
          * @description The site's ambient field with the coils at 0 A: the noise survey before a
@@ -681,6 +1308,35 @@ export interface components {
              * @default 12
              */
             repetitions: number;
+        };
+        /** AmendmentRequest */
+        AmendmentRequest: {
+            customer?: components["schemas"]["Customer"] | null;
+            /** Item Identification */
+            item_identification?: string | null;
+            /** Item Manufacturer */
+            item_manufacturer?: string | null;
+            /**
+             * Reason
+             * @description why it is amended: stated on the new certificate
+             */
+            reason: string;
+        };
+        /**
+         * AngleValue
+         * @description The angle between two coil axes in degrees with its standard uncertainty.
+         */
+        AngleValue: {
+            /**
+             * Standard Uncertainty
+             * @description degrees
+             */
+            standard_uncertainty: number;
+            /**
+             * Value
+             * @description degrees
+             */
+            value: number;
         };
         /** ApiTokenCreate */
         ApiTokenCreate: {
@@ -746,6 +1402,15 @@ export interface components {
             revoked_at: string | null;
             role: components["schemas"]["Role"];
         };
+        /** ApprovalRead */
+        ApprovalRead: {
+            /**
+             * Parameter Set Version
+             * @description the coil system's new parameter version, for a coil-constant or orthogonality run
+             */
+            parameter_set_version: number | null;
+            review: components["schemas"]["RunReviewRead"];
+        };
         /** AuditEventRead */
         AuditEventRead: {
             /** Action */
@@ -779,6 +1444,24 @@ export interface components {
             /** Id */
             id: number;
         };
+        /** Body_attach_certificate_file_api_v1_instruments__instrument_id__certificates__certificate_id__file_put */
+        Body_attach_certificate_file_api_v1_instruments__instrument_id__certificates__certificate_id__file_put: {
+            /**
+             * File
+             * Format: binary
+             * @description the certificate as received: PDF or XML, at most 20 MB
+             */
+            file: string;
+        };
+        /** Body_import_entries_api_v1_comparisons__comparison_id__import_post */
+        Body_import_entries_api_v1_comparisons__comparison_id__import_post: {
+            /**
+             * File
+             * Format: binary
+             * @description CSV with a header: measurand, laboratory, method, value, expanded_uncertainty[, coverage_factor, is_reference, note]
+             */
+            file: string;
+        };
         /** Body_import_run_api_v1_runs_import_post */
         Body_import_run_api_v1_runs_import_post: {
             /**
@@ -811,6 +1494,15 @@ export interface components {
             /** Username */
             username: string;
         };
+        /** Body_verify_file_api_v1_verify_post */
+        Body_verify_file_api_v1_verify_post: {
+            /**
+             * File
+             * Format: binary
+             * @description a certificate file as received: PDF, DCC XML or JSON
+             */
+            file: string;
+        };
         /** BudgetResponse */
         BudgetResponse: {
             /** Combined Standard Uncertainty */
@@ -835,6 +1527,79 @@ export interface components {
             rows: components["schemas"]["BudgetRowResponse"][];
             /** Unit */
             unit: string;
+        };
+        /**
+         * BudgetRow
+         * @description One input of a budget: what it is, its distribution and uncertainty, and its source.
+         */
+        BudgetRow: {
+            /**
+             * Accuracy
+             * @description an accuracy specification (ppm of reading, ppm of range, absolute terms): u is evaluated at the run's reading when the budget is solved
+             */
+            accuracy?: (components["schemas"]["PpmOfReading"] | components["schemas"]["PpmOfRange"] | components["schemas"]["Absolute"])[] | null;
+            /** Coverage Factor */
+            coverage_factor?: number | null;
+            /**
+             * Distribution
+             * @default rectangular
+             * @enum {string}
+             */
+            distribution: "rectangular" | "normal" | "triangular" | "arcsine";
+            /**
+             * Expanded Uncertainty
+             * @description U of a normal distribution, with coverage_factor k (u = U/k)
+             */
+            expanded_uncertainty?: number | null;
+            /**
+             * Half Width
+             * @description the bound a of a rectangular (u = a/√3), triangular (a/√6) or arcsine (a/√2) distribution
+             */
+            half_width?: number | null;
+            /**
+             * Key
+             * @description the model input this row states, e.g. voltmeter, shunt
+             * @example magnetometer
+             */
+            key: string;
+            /**
+             * Note
+             * @description where the value came from, in words
+             * @default
+             */
+            note: string;
+            /**
+             * Quantity
+             * @default
+             * @example Magnetometer accuracy
+             */
+            quantity: string;
+            /**
+             * Source
+             * @description where the value comes from: entered | instrument:<kind> | certificate:<kind> | site | parameters | type A (solve)
+             * @default entered
+             */
+            source: string;
+            /** Standard Uncertainty */
+            standard_uncertainty?: number | null;
+            /**
+             * Symbol
+             * @default
+             * @example δB
+             */
+            symbol: string;
+            /**
+             * Unit
+             * @description the unit of the row's value and uncertainty (fixed per key)
+             * @default
+             * @example nT
+             */
+            unit: string;
+            /**
+             * Value
+             * @description the estimate, for a row that has one (the shunt's resistance R in Ω; a coil constant or angle for information)
+             */
+            value?: number | null;
         };
         /** BudgetRowResponse */
         BudgetRowResponse: {
@@ -864,8 +1629,87 @@ export interface components {
             /** Unit */
             unit: string;
         };
+        /**
+         * BudgetTemplateCreate
+         * @description A new version of a procedure's template; ``based_on_version`` is the newest version
+         *     read: if another was stored since, the request is refused (409), never merged.
+         */
+        BudgetTemplateCreate: {
+            /**
+             * Based On Version
+             * @description the newest version as read
+             */
+            based_on_version: number;
+            /** Name */
+            name: string;
+            /**
+             * Note
+             * @default
+             */
+            note: string;
+            procedure: components["schemas"]["Procedure"];
+            /** Rows */
+            rows: components["schemas"]["BudgetRow"][];
+        };
+        /** BudgetTemplateRead */
+        BudgetTemplateRead: {
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /**
+             * Created By Email
+             * @description null for the built-in version 1
+             */
+            created_by_email: string | null;
+            /** Id */
+            id: number;
+            /** Name */
+            name: string;
+            /** Note */
+            note: string;
+            procedure: components["schemas"]["Procedure"];
+            /** Rows */
+            rows: components["schemas"]["BudgetRow"][];
+            /** Version */
+            version: number;
+        };
+        /**
+         * CalibrationState
+         * @enum {string}
+         */
+        CalibrationState: "in_calibration" | "due_soon" | "overdue" | "no_due_date" | "not_active";
+        /**
+         * CertificateInForce
+         * @description The instrument's calibration certificate in force when a run was created.
+         */
+        CertificateInForce: {
+            /**
+             * Calibration Date
+             * Format: date
+             */
+            calibration_date: string;
+            /** Certificate Number */
+            certificate_number: string;
+            /**
+             * Due Date
+             * Format: date
+             */
+            due_date: string;
+            /** Id */
+            id: number;
+            /** Issuer */
+            issuer: string;
+        };
         /** CertificateRead */
         CertificateRead: {
+            /** Amendment Reason */
+            amendment_reason: string | null;
+            /** Coil System Name */
+            coil_system_name: string;
+            /** Dcc Sha256 */
+            dcc_sha256: string | null;
             /** Id */
             id: number;
             /**
@@ -873,12 +1717,52 @@ export interface components {
              * Format: date-time
              */
             issued_at: string;
+            /** Issued By Email */
+            issued_by_email: string;
+            /** Json Sha256 */
+            json_sha256: string | null;
             /** Number */
             number: string;
+            /** Procedure */
+            procedure: string;
+            /** Quantity */
+            quantity: string;
+            /** Replaced By Number */
+            replaced_by_number: string | null;
+            /** Replaces Number */
+            replaces_number: string | null;
             /** Result Id */
             result_id: number;
-            /** Sha256 */
+            /** Revocation Reason */
+            revocation_reason: string | null;
+            /** Revoked At */
+            revoked_at: string | null;
+            /** Run Id */
+            run_id: number;
+            /**
+             * Sha256
+             * @description SHA-256 of the PDF
+             */
             sha256: string;
+            /** Signing Key Id */
+            signing_key_id: string | null;
+            /**
+             * Status
+             * @enum {string}
+             */
+            status: "valid" | "amended" | "revoked";
+        };
+        /**
+         * CertificateRequest
+         * @description What the certificate says beyond the run: the customer (default: the laboratory
+         *     itself, an in-house calibration) and the item's identification.
+         */
+        CertificateRequest: {
+            customer?: components["schemas"]["Customer"] | null;
+            /** Item Identification */
+            item_identification?: string | null;
+            /** Item Manufacturer */
+            item_manufacturer?: string | null;
         };
         /**
          * CertificateValue
@@ -932,6 +1816,11 @@ export interface components {
              */
             approx_constant_nt_per_a: number;
             /**
+             * Inductance H
+             * @description inductance of the winding, H
+             */
+            inductance_h?: number | null;
+            /**
              * Max Current A
              * @description maximum current of this axis, A
              */
@@ -963,6 +1852,11 @@ export interface components {
             approx_constant_nt_per_a: number;
             /** Id */
             id: number;
+            /**
+             * Inductance H
+             * @description inductance of the winding, H
+             */
+            inductance_h?: number | null;
             /**
              * Max Current A
              * @description maximum current of this axis, A
@@ -1070,6 +1964,20 @@ export interface components {
             /** Field Nt */
             field_nt: number;
         };
+        /**
+         * CoilGeometry
+         * @description The winding's size: ``radius_m`` for a circular kind (the radius the science
+         *     constructor takes, e.g. the larger, inner pair of a Braunbek system), ``side_m`` for a
+         *     square kind; ``turns`` per coil (the kind's standard ampere-turn ratios apply).
+         */
+        CoilGeometry: {
+            /** Radius M */
+            radius_m?: number | null;
+            /** Side M */
+            side_m?: number | null;
+            /** Turns */
+            turns?: number | null;
+        };
         /** CoilReading */
         CoilReading: {
             /** Current A */
@@ -1086,32 +1994,280 @@ export interface components {
              * @default
              */
             description: string;
-            /**
-             * Kind
-             * @example helmholtz
-             */
-            kind: string;
+            /** @description radius_m (circular kinds) or side_m (square kinds), optional turns; null: no homogeneity map */
+            geometry?: components["schemas"]["CoilGeometry"] | null;
+            /** @example helmholtz */
+            kind: components["schemas"]["CoilSystemKind"];
             /** Name */
             name: string;
+            /**
+             * Site Id
+             * @description the site the system stands at
+             */
+            site_id?: number | null;
         };
+        /**
+         * CoilSystemKind
+         * @description The winding design (the constructors of gausslab.science.homogeneity).
+         * @enum {string}
+         */
+        CoilSystemKind: "helmholtz" | "square_helmholtz" | "braunbek" | "maxwell" | "lee_whiting" | "merritt_3" | "merritt_4" | "alldred_scollar" | "rubens" | "custom";
         /** CoilSystemRead */
         CoilSystemRead: {
             /** Axes */
             axes: components["schemas"]["CoilAxisRead"][];
+            /** @description the calibrated parameters in force: the newest version */
+            current_parameters: components["schemas"]["ParameterSetRead"] | null;
             /**
              * Description
              * @default
              */
             description: string;
+            /** @description radius_m (circular kinds) or side_m (square kinds), optional turns; null: no homogeneity map */
+            geometry?: components["schemas"]["CoilGeometry"] | null;
             /** Id */
             id: number;
-            /**
-             * Kind
-             * @example helmholtz
-             */
-            kind: string;
+            /** @example helmholtz */
+            kind: components["schemas"]["CoilSystemKind"];
             /** Name */
             name: string;
+            /**
+             * Site Id
+             * @description the site the system stands at
+             */
+            site_id?: number | null;
+            /** Site Name */
+            site_name: string | null;
+            /**
+             * Version
+             * @description send it back with an edit (PATCH)
+             */
+            version: number;
+        };
+        /**
+         * CoilSystemUpdate
+         * @description The fields that may change; only those given are changed. ``version`` is the one
+         *     read: if the system changed since, the edit is refused (409), never merged.
+         */
+        CoilSystemUpdate: {
+            /** Description */
+            description?: string | null;
+            geometry?: components["schemas"]["CoilGeometry"] | null;
+            /** Name */
+            name?: string | null;
+            /**
+             * Site Id
+             * @description null: not at any site
+             */
+            site_id?: number | null;
+            /**
+             * Version
+             * @description the coil system's version as read
+             */
+            version: number;
+        };
+        /** ComparisonCreate */
+        ComparisonCreate: {
+            /**
+             * Description
+             * @default
+             */
+            description: string;
+            /** Entries */
+            entries?: components["schemas"]["EntryCreate"][];
+            /**
+             * Quantity
+             * @example coil constant
+             */
+            quantity: string;
+            /** Title */
+            title: string;
+            /**
+             * Unit
+             * @example nT/A
+             */
+            unit: string;
+        };
+        /** ComparisonDetail */
+        ComparisonDetail: {
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Description */
+            description: string;
+            /** Entries */
+            entries: components["schemas"]["EntryRead"][];
+            /** Id */
+            id: number;
+            /** Measurands */
+            measurands: components["schemas"]["MeasurandComparison"][];
+            /** Quantity */
+            quantity: string;
+            /** Title */
+            title: string;
+            /** Unit */
+            unit: string;
+        };
+        /** ComparisonRead */
+        ComparisonRead: {
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /** Description */
+            description: string;
+            /** Id */
+            id: number;
+            /** Quantity */
+            quantity: string;
+            /** Title */
+            title: string;
+            /** Unit */
+            unit: string;
+        };
+        /**
+         * ConstantValue
+         * @description A coil constant in nT/A with its standard uncertainty.
+         */
+        ConstantValue: {
+            /**
+             * Standard Uncertainty
+             * @description nT/A
+             */
+            standard_uncertainty: number;
+            /**
+             * Value
+             * @description nT/A
+             */
+            value: number;
+        };
+        /**
+         * Covariance
+         * @description The covariance of the parameters named (``S_<axis>`` in nT/A, ``alpha_<pair>`` in
+         *     degrees), e.g. from a joint fit: square, symmetric, positive semi-definite.
+         */
+        Covariance: {
+            /** Matrix */
+            matrix: number[][];
+            /**
+             * Parameters
+             * @example [
+             *       "S_X",
+             *       "alpha_XY"
+             *     ]
+             */
+            parameters: string[];
+        };
+        /** Customer */
+        Customer: {
+            /**
+             * Address
+             * @description postal address lines
+             */
+            address?: string[];
+            /** Name */
+            name: string;
+        };
+        /**
+         * EntryCreate
+         * @description One laboratory's result for one measurand, as that laboratory reported it. With
+         *     ``run_id`` and no value, the value, U and k are those of our run's result.
+         */
+        EntryCreate: {
+            /**
+             * Coverage Factor
+             * @default 2
+             */
+            coverage_factor: number;
+            /** Expanded Uncertainty */
+            expanded_uncertainty?: number | null;
+            /**
+             * Is Reference
+             * @description the result the others are compared with (one per measurand)
+             * @default false
+             */
+            is_reference: boolean;
+            /**
+             * Laboratory
+             * @example PTB
+             */
+            laboratory: string;
+            /**
+             * Measurand
+             * @example X (N-S)
+             */
+            measurand: string;
+            /**
+             * Method
+             * @example NMR
+             */
+            method: string;
+            /**
+             * Note
+             * @default
+             */
+            note: string;
+            /**
+             * Run Id
+             * @description our run, when the entry is ours
+             */
+            run_id?: number | null;
+            /** Value */
+            value?: number | null;
+        };
+        /**
+         * EntryOutcome
+         * @description An entry against its measurand's reference; uncertainties at k = 2.
+         */
+        EntryOutcome: {
+            /** Bands Overlap */
+            bands_overlap: boolean;
+            /**
+             * Difference
+             * @description x − x_ref in the comparison's unit
+             */
+            difference: number;
+            entry: components["schemas"]["EntryRead"];
+            /** Expanded Uncertainty K2 */
+            expanded_uncertainty_k2: number;
+            /**
+             * Normalised Error
+             * @description E_n = (x − x_ref)/√(U² + U_ref²), k = 2
+             */
+            normalised_error: number;
+            /** Relative Difference Ppm */
+            relative_difference_ppm: number | null;
+            /**
+             * Satisfactory
+             * @description |E_n| ≤ 1
+             */
+            satisfactory: boolean;
+        };
+        /** EntryRead */
+        EntryRead: {
+            /** Coverage Factor */
+            coverage_factor: number;
+            /** Expanded Uncertainty */
+            expanded_uncertainty: number;
+            /** Id */
+            id: number;
+            /** Is Reference */
+            is_reference: boolean;
+            /** Laboratory */
+            laboratory: string;
+            /** Measurand */
+            measurand: string;
+            /** Method */
+            method: string;
+            /** Note */
+            note: string;
+            /** Run Id */
+            run_id: number | null;
+            /** Value */
+            value: number;
         };
         /**
          * ErrorBody
@@ -1127,6 +2283,41 @@ export interface components {
             errors: {
                 [key: string]: unknown;
             }[] | null;
+        };
+        /**
+         * HomogeneityMap
+         * @description The relative deviation of one axis's field component (along that axis) from its
+         *     value at the centre, in a plane through the centre of the coil frame.
+         */
+        HomogeneityMap: {
+            /**
+             * Axis
+             * @description the coil axis whose field component is mapped
+             */
+            axis: string;
+            /**
+             * Homogeneous Radius M
+             * @description radius of the largest centred sphere within homogeneous_tolerance_ppm (vector deviation |B − B(0)|/|B(0)|)
+             */
+            homogeneous_radius_m: number;
+            /** Homogeneous Tolerance Ppm */
+            homogeneous_tolerance_ppm: number;
+            plane: components["schemas"]["MapPlane"];
+            /**
+             * Relative Deviation Ppm
+             * @description (B(r) − B(0))/B(0) of the component along the axis, ppm; one row per y_m value; null on a conductor
+             */
+            relative_deviation_ppm: (number | null)[][];
+            /**
+             * X M
+             * @description first coordinate of the plane, m
+             */
+            x_m: number[];
+            /**
+             * Y M
+             * @description second coordinate of the plane, m
+             */
+            y_m: number[];
         };
         /**
          * HomogeneityRequest
@@ -1177,6 +2368,11 @@ export interface components {
         /** InstrumentBase */
         InstrumentBase: {
             /**
+             * Accuracy
+             * @description the manufacturer's accuracy specification: the bound of one reading is the sum of the terms; null: none entered
+             */
+            accuracy?: (components["schemas"]["PpmOfReading"] | components["schemas"]["PpmOfRange"] | components["schemas"]["Absolute"])[] | null;
+            /**
              * Calibration Due
              * @description a run may use the instrument up to and including this day
              */
@@ -1186,6 +2382,11 @@ export interface components {
              * @description days from a calibration to the next one due; a certificate without a due date is due this many days after its calibration date
              */
             calibration_interval_days?: number | null;
+            /**
+             * Connection
+             * @description how the station reaches it: a serial port with its settings, or a URL (socket://, rfc2217://, modbus-tcp://)
+             */
+            connection?: (components["schemas"]["SerialConnection"] | components["schemas"]["UrlConnection"]) | null;
             kind: components["schemas"]["InstrumentKind"];
             /** Make */
             make: string;
@@ -1237,6 +2438,21 @@ export interface components {
              * Format: date
              */
             due_date: string;
+            /**
+             * File Media Type
+             * @example application/pdf
+             */
+            file_media_type: string | null;
+            /**
+             * File Name
+             * @description the certificate document received, if stored
+             */
+            file_name: string | null;
+            /**
+             * File Sha256
+             * @description SHA-256 of the document, hex
+             */
+            file_sha256: string | null;
             /** Id */
             id: number;
             /** Instrument Id */
@@ -1249,6 +2465,11 @@ export interface components {
         /** InstrumentDetail */
         InstrumentDetail: {
             /**
+             * Accuracy
+             * @description the manufacturer's accuracy specification: the bound of one reading is the sum of the terms; null: none entered
+             */
+            accuracy?: (components["schemas"]["PpmOfReading"] | components["schemas"]["PpmOfRange"] | components["schemas"]["Absolute"])[] | null;
+            /**
              * Calibration Due
              * @description a run may use the instrument up to and including this day
              */
@@ -1258,11 +2479,23 @@ export interface components {
              * @description days from a calibration to the next one due; a certificate without a due date is due this many days after its calibration date
              */
             calibration_interval_days?: number | null;
+            /** @description not_active unless the status is active; then from calibration_due and today (UTC): overdue, due_soon (within 30 days, today included), in_calibration, no_due_date */
+            readonly calibration_state: components["schemas"]["CalibrationState"];
             /**
              * Certificates
              * @description newest calibration first
              */
             certificates: components["schemas"]["InstrumentCertificateRead"][];
+            /**
+             * Connection
+             * @description how the station reaches it: a serial port with its settings, or a URL (socket://, rfc2217://, modbus-tcp://)
+             */
+            connection?: (components["schemas"]["SerialConnection"] | components["schemas"]["UrlConnection"]) | null;
+            /**
+             * Days Until Due
+             * @description days from today (UTC) to calibration_due; negative: overdue
+             */
+            readonly days_until_due: number | null;
             /** Id */
             id: number;
             kind: components["schemas"]["InstrumentKind"];
@@ -1284,9 +2517,14 @@ export interface components {
          * InstrumentKind
          * @enum {string}
          */
-        InstrumentKind: "overhauser" | "current_source" | "voltmeter" | "shunt" | "fluxgate";
+        InstrumentKind: "overhauser" | "current_source" | "voltmeter" | "shunt" | "fluxgate" | "imu";
         /** InstrumentRead */
         InstrumentRead: {
+            /**
+             * Accuracy
+             * @description the manufacturer's accuracy specification: the bound of one reading is the sum of the terms; null: none entered
+             */
+            accuracy?: (components["schemas"]["PpmOfReading"] | components["schemas"]["PpmOfRange"] | components["schemas"]["Absolute"])[] | null;
             /**
              * Calibration Due
              * @description a run may use the instrument up to and including this day
@@ -1297,6 +2535,18 @@ export interface components {
              * @description days from a calibration to the next one due; a certificate without a due date is due this many days after its calibration date
              */
             calibration_interval_days?: number | null;
+            /** @description not_active unless the status is active; then from calibration_due and today (UTC): overdue, due_soon (within 30 days, today included), in_calibration, no_due_date */
+            readonly calibration_state: components["schemas"]["CalibrationState"];
+            /**
+             * Connection
+             * @description how the station reaches it: a serial port with its settings, or a URL (socket://, rfc2217://, modbus-tcp://)
+             */
+            connection?: (components["schemas"]["SerialConnection"] | components["schemas"]["UrlConnection"]) | null;
+            /**
+             * Days Until Due
+             * @description days from today (UTC) to calibration_due; negative: overdue
+             */
+            readonly days_until_due: number | null;
             /** Id */
             id: number;
             kind: components["schemas"]["InstrumentKind"];
@@ -1325,8 +2575,18 @@ export interface components {
          *     one read: if the instrument changed since, the edit is refused (409), never merged.
          */
         InstrumentUpdate: {
+            /**
+             * Accuracy
+             * @description null: none
+             */
+            accuracy?: (components["schemas"]["PpmOfReading"] | components["schemas"]["PpmOfRange"] | components["schemas"]["Absolute"])[] | null;
             /** Calibration Interval Days */
             calibration_interval_days?: number | null;
+            /**
+             * Connection
+             * @description null: none
+             */
+            connection?: (components["schemas"]["SerialConnection"] | components["schemas"]["UrlConnection"]) | null;
             status?: components["schemas"]["InstrumentStatus"] | null;
             /**
              * Version
@@ -1485,6 +2745,24 @@ export interface components {
              * @default 12
              */
             repetitions: number;
+        };
+        /**
+         * MapPlane
+         * @enum {string}
+         */
+        MapPlane: "xy" | "xz" | "yz";
+        /** MeasurandComparison */
+        MeasurandComparison: {
+            /** Measurand */
+            measurand: string;
+            /**
+             * Outcomes
+             * @description every other entry of the measurand; empty without a reference
+             */
+            outcomes: components["schemas"]["EntryOutcome"][];
+            reference: components["schemas"]["EntryRead"] | null;
+            /** Reference Expanded Uncertainty K2 */
+            reference_expanded_uncertainty_k2: number | null;
         };
         /**
          * MonteCarloRequest
@@ -1669,10 +2947,43 @@ export interface components {
             /** Total */
             total: number;
         };
+        /** Page[BudgetTemplateRead] */
+        Page_BudgetTemplateRead_: {
+            /** Items */
+            items: components["schemas"]["BudgetTemplateRead"][];
+            /** Limit */
+            limit: number;
+            /** Offset */
+            offset: number;
+            /** Total */
+            total: number;
+        };
+        /** Page[CertificateRead] */
+        Page_CertificateRead_: {
+            /** Items */
+            items: components["schemas"]["CertificateRead"][];
+            /** Limit */
+            limit: number;
+            /** Offset */
+            offset: number;
+            /** Total */
+            total: number;
+        };
         /** Page[CoilSystemRead] */
         Page_CoilSystemRead_: {
             /** Items */
             items: components["schemas"]["CoilSystemRead"][];
+            /** Limit */
+            limit: number;
+            /** Offset */
+            offset: number;
+            /** Total */
+            total: number;
+        };
+        /** Page[ComparisonRead] */
+        Page_ComparisonRead_: {
+            /** Items */
+            items: components["schemas"]["ComparisonRead"][];
             /** Limit */
             limit: number;
             /** Offset */
@@ -1702,6 +3013,28 @@ export interface components {
             /** Total */
             total: number;
         };
+        /** Page[ParameterSetRead] */
+        Page_ParameterSetRead_: {
+            /** Items */
+            items: components["schemas"]["ParameterSetRead"][];
+            /** Limit */
+            limit: number;
+            /** Offset */
+            offset: number;
+            /** Total */
+            total: number;
+        };
+        /** Page[RunBudgetRead] */
+        Page_RunBudgetRead_: {
+            /** Items */
+            items: components["schemas"]["RunBudgetRead"][];
+            /** Limit */
+            limit: number;
+            /** Offset */
+            offset: number;
+            /** Total */
+            total: number;
+        };
         /** Page[RunRead] */
         Page_RunRead_: {
             /** Items */
@@ -1713,11 +3046,234 @@ export interface components {
             /** Total */
             total: number;
         };
+        /** Page[RunReviewRead] */
+        Page_RunReviewRead_: {
+            /** Items */
+            items: components["schemas"]["RunReviewRead"][];
+            /** Limit */
+            limit: number;
+            /** Offset */
+            offset: number;
+            /** Total */
+            total: number;
+        };
+        /** Page[SiteRead] */
+        Page_SiteRead_: {
+            /** Items */
+            items: components["schemas"]["SiteRead"][];
+            /** Limit */
+            limit: number;
+            /** Offset */
+            offset: number;
+            /** Total */
+            total: number;
+        };
+        /** Page[SiteSurveyRead] */
+        Page_SiteSurveyRead_: {
+            /** Items */
+            items: components["schemas"]["SiteSurveyRead"][];
+            /** Limit */
+            limit: number;
+            /** Offset */
+            offset: number;
+            /** Total */
+            total: number;
+        };
+        /**
+         * ParameterSetCreate
+         * @description A new version of a coil system's calibrated parameters. Constants and angles not
+         *     given are carried forward from the version in force.
+         */
+        ParameterSetCreate: {
+            /**
+             * Angles
+             * @description per axis pair (e.g. XY), degrees
+             * @example {
+             *       "XY": {
+             *         "standard_uncertainty": 0.0012,
+             *         "value": 89.988
+             *       }
+             *     }
+             */
+            angles?: {
+                [key: string]: components["schemas"]["AngleValue"];
+            };
+            /**
+             * Constants
+             * @description per axis name, nT/A
+             * @example {
+             *       "X": {
+             *         "standard_uncertainty": 0.35,
+             *         "value": 46498.06
+             *       }
+             *     }
+             */
+            constants?: {
+                [key: string]: components["schemas"]["ConstantValue"];
+            };
+            covariance?: components["schemas"]["Covariance"] | null;
+            /**
+             * Note
+             * @default
+             */
+            note: string;
+            /** Source Run Ids */
+            source_run_ids?: number[];
+        };
+        /**
+         * ParameterSetFromRuns
+         * @description A new version from solved runs of the coil system: a coil-constant run sets its
+         *     axis's constant, an orthogonality run its pair's angle; the rest is carried forward.
+         */
+        ParameterSetFromRuns: {
+            /**
+             * Note
+             * @default
+             */
+            note: string;
+            /** Run Ids */
+            run_ids: number[];
+        };
+        /** ParameterSetRead */
+        ParameterSetRead: {
+            /**
+             * Angles
+             * @description per axis pair, degrees
+             */
+            angles: {
+                [key: string]: components["schemas"]["ParameterValue"];
+            };
+            /**
+             * Approved At
+             * Format: date-time
+             */
+            approved_at: string;
+            /** Approved By Email */
+            approved_by_email: string | null;
+            /** Coil System Id */
+            coil_system_id: number;
+            /**
+             * Constants
+             * @description per axis, nT/A
+             */
+            constants: {
+                [key: string]: components["schemas"]["ParameterValue"];
+            };
+            covariance: components["schemas"]["Covariance"] | null;
+            /** Id */
+            id: number;
+            /** Note */
+            note: string;
+            /** Source Run Ids */
+            source_run_ids: number[];
+            /** Version */
+            version: number;
+        };
+        /**
+         * ParameterValue
+         * @description A calibrated value and its standard uncertainty.
+         */
+        ParameterValue: {
+            /** Standard Uncertainty */
+            standard_uncertainty: number;
+            /** Value */
+            value: number;
+        };
+        /**
+         * PpmOfRange
+         * @description A bound proportional to the full scale of the range used.
+         */
+        PpmOfRange: {
+            /**
+             * Coverage Factor
+             * @description k of a normal term (ignored for a rectangular one)
+             * @default 2
+             */
+            coverage_factor: number;
+            /**
+             * Distribution
+             * @description rectangular: the term is a bound (half-width a, u = a/√3); normal: an expanded uncertainty U with coverage_factor k (u = U/k)
+             * @default rectangular
+             * @enum {string}
+             */
+            distribution: "rectangular" | "normal";
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            kind: "ppm_of_range";
+            /**
+             * Note
+             * @default
+             * @example 1 year, 23 °C ± 5 °C
+             */
+            note: string;
+            /**
+             * Ppm
+             * @example 5
+             */
+            ppm: number;
+            /**
+             * Range
+             * @description full scale of the range, in unit
+             * @example 10
+             */
+            range: number;
+            /**
+             * Unit
+             * @example V
+             */
+            unit: string;
+        };
+        /**
+         * PpmOfReading
+         * @description A bound proportional to the reading.
+         */
+        PpmOfReading: {
+            /**
+             * Coverage Factor
+             * @description k of a normal term (ignored for a rectangular one)
+             * @default 2
+             */
+            coverage_factor: number;
+            /**
+             * Distribution
+             * @description rectangular: the term is a bound (half-width a, u = a/√3); normal: an expanded uncertainty U with coverage_factor k (u = U/k)
+             * @default rectangular
+             * @enum {string}
+             */
+            distribution: "rectangular" | "normal";
+            /**
+             * @description discriminator enum property added by openapi-typescript
+             * @enum {string}
+             */
+            kind: "ppm_of_reading";
+            /**
+             * Note
+             * @default
+             * @example 1 year, 23 °C ± 5 °C
+             */
+            note: string;
+            /**
+             * Ppm
+             * @example 35
+             */
+            ppm: number;
+        };
         /**
          * Procedure
          * @enum {string}
          */
         Procedure: "coil_constant" | "orthogonality" | "magnetometer" | "ambient_survey";
+        /** PublicKey */
+        PublicKey: {
+            /** Algorithm */
+            algorithm: string;
+            /** Key Id */
+            key_id: string;
+            /** Pem */
+            pem: string;
+        };
         /**
          * RecordImportForm
          * @description The form fields of a time-record import (the files come alongside).
@@ -1747,6 +3303,11 @@ export interface components {
              * @default 20
              */
             drift_limit_nt: number | null;
+            /**
+             * Instrument Ids
+             * @description the instruments the record was measured with (its budget comes from their specifications and certificates); each must have had a calibration certificate in force over the record's dates
+             */
+            instrument_ids?: number[];
             /**
              * Level Tolerance A
              * @description a reading belongs to a level (0, +I, −I) within this many A; default 10 % of current_a
@@ -1804,6 +3365,11 @@ export interface components {
         };
         /** ResultRead */
         ResultRead: {
+            /**
+             * Budget Id
+             * @description the version of the run's uncertainty budget it was solved with (GET /runs/{id}/budget/versions); null: solved without one
+             */
+            budget_id?: number | null;
             /** Coverage Factor */
             coverage_factor: number;
             /**
@@ -1830,11 +3396,91 @@ export interface components {
             /** Value */
             value: number;
         };
+        /** ReturnComment */
+        ReturnComment: {
+            /**
+             * Comment
+             * @description what the technician must look at: required
+             */
+            comment: string;
+        };
+        /**
+         * ReviewAction
+         * @enum {string}
+         */
+        ReviewAction: "submit" | "approve" | "return";
+        /** ReviewComment */
+        ReviewComment: {
+            /**
+             * Comment
+             * @default
+             */
+            comment: string;
+        };
+        /** RevocationRequest */
+        RevocationRequest: {
+            /** Reason */
+            reason: string;
+        };
         /**
          * Role
          * @enum {string}
          */
         Role: "admin" | "technician" | "reviewer" | "signer" | "auditor";
+        /**
+         * RunBudgetCreate
+         * @description A new version of a run's budget (before solving); ``version`` is the one read.
+         */
+        RunBudgetCreate: {
+            /**
+             * Note
+             * @default
+             */
+            note: string;
+            /** Rows */
+            rows: components["schemas"]["BudgetRow"][];
+            /**
+             * Version
+             * @description the run budget's newest version as read
+             */
+            version: number;
+        };
+        /** RunBudgetRead */
+        RunBudgetRead: {
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /**
+             * Created By Email
+             * @description null when created by the solve
+             */
+            created_by_email: string | null;
+            /**
+             * Editable
+             * @description true until the run's solve starts; then it is fixed
+             * @default false
+             */
+            editable: boolean;
+            /** Id */
+            id: number;
+            /** Note */
+            note: string;
+            /**
+             * Rows
+             * @description values resolved from the run's instruments, certificates in force, site and coil parameters (source and note say where each came from), as edited since
+             */
+            rows: components["schemas"]["BudgetRow"][];
+            /** Run Id */
+            run_id: number;
+            /** Template Id */
+            template_id: number | null;
+            /** Template Version */
+            template_version: number | null;
+            /** Version */
+            version: number;
+        };
         /** RunEventRead */
         RunEventRead: {
             /** Id */
@@ -1860,6 +3506,57 @@ export interface components {
              * @description station time (UTC)
              */
             time: string;
+        };
+        /**
+         * RunInstrumentRead
+         * @description An instrument as a run used it.
+         */
+        RunInstrumentRead: {
+            /**
+             * Accuracy
+             * @description the manufacturer's accuracy specification: the bound of one reading is the sum of the terms; null: none entered
+             */
+            accuracy?: (components["schemas"]["PpmOfReading"] | components["schemas"]["PpmOfRange"] | components["schemas"]["Absolute"])[] | null;
+            /**
+             * Calibration Due
+             * @description a run may use the instrument up to and including this day
+             */
+            calibration_due?: string | null;
+            /**
+             * Calibration Interval Days
+             * @description days from a calibration to the next one due; a certificate without a due date is due this many days after its calibration date
+             */
+            calibration_interval_days?: number | null;
+            /** @description not_active unless the status is active; then from calibration_due and today (UTC): overdue, due_soon (within 30 days, today included), in_calibration, no_due_date */
+            readonly calibration_state: components["schemas"]["CalibrationState"];
+            /** @description the newest certificate calibrated on or before the day the run was created (UTC); null: none on file then */
+            certificate_in_force?: components["schemas"]["CertificateInForce"] | null;
+            /**
+             * Connection
+             * @description how the station reaches it: a serial port with its settings, or a URL (socket://, rfc2217://, modbus-tcp://)
+             */
+            connection?: (components["schemas"]["SerialConnection"] | components["schemas"]["UrlConnection"]) | null;
+            /**
+             * Days Until Due
+             * @description days from today (UTC) to calibration_due; negative: overdue
+             */
+            readonly days_until_due: number | null;
+            /** Id */
+            id: number;
+            kind: components["schemas"]["InstrumentKind"];
+            /** Make */
+            make: string;
+            /** Model */
+            model: string;
+            /** Serial */
+            serial: string;
+            /** @default active */
+            status: components["schemas"]["InstrumentStatus"];
+            /**
+             * Version
+             * @description send it back with an edit (PATCH)
+             */
+            version: number;
         };
         /** RunLive */
         RunLive: {
@@ -1932,9 +3629,9 @@ export interface components {
             id: number;
             /**
              * Instruments
-             * @description the instruments the run used
+             * @description the instruments the run used, each with its certificate in force then
              */
-            instruments: components["schemas"]["InstrumentRead"][];
+            instruments: components["schemas"]["RunInstrumentRead"][];
             /** Operator Email */
             operator_email: string;
             /** Parameters */
@@ -1963,11 +3660,28 @@ export interface components {
              */
             worker: string | null;
         };
+        /** RunReviewRead */
+        RunReviewRead: {
+            action: components["schemas"]["ReviewAction"];
+            /** Actor Email */
+            actor_email: string;
+            /**
+             * At
+             * Format: date-time
+             */
+            at: string;
+            /** Comment */
+            comment: string;
+            /** Id */
+            id: number;
+            /** Run Id */
+            run_id: number;
+        };
         /**
          * RunState
          * @enum {string}
          */
-        RunState: "draft" | "queued" | "running" | "paused" | "acquired" | "solving" | "solved" | "reviewed" | "approved" | "aborted" | "failed";
+        RunState: "draft" | "queued" | "running" | "paused" | "acquired" | "solving" | "solved" | "submitted" | "approved" | "aborted" | "failed";
         /** RunStepRead */
         RunStepRead: {
             /**
@@ -2027,10 +3741,296 @@ export interface components {
             value: number;
         };
         /**
+         * SerialConnection
+         * @description A serial port of the station PC (or a pty of the virtual lab).
+         */
+        SerialConnection: {
+            /**
+             * Baudrate
+             * @default 9600
+             */
+            baudrate: number;
+            /**
+             * Bytesize
+             * @default 8
+             * @enum {integer}
+             */
+            bytesize: 5 | 6 | 7 | 8;
+            /**
+             * Parity
+             * @description none, even, odd
+             * @default N
+             * @enum {string}
+             */
+            parity: "N" | "E" | "O";
+            /**
+             * Port
+             * @example /dev/ttyUSB0
+             * @example COM3
+             */
+            port: string;
+            /**
+             * Stopbits
+             * @default 1
+             * @enum {integer}
+             */
+            stopbits: 1 | 2;
+            /**
+             * Timeout S
+             * @description how long to wait for an answer, s
+             * @default 1
+             */
+            timeout_s: number;
+        };
+        /**
+         * SiteAmbient
+         * @description The newest known value of each quantity (each may come from a different survey).
+         */
+        SiteAmbient: {
+            /**
+             * Declination Deg
+             * @description D, positive east of north
+             */
+            declination_deg?: number | null;
+            /**
+             * Inclination Deg
+             * @description I, positive downwards
+             */
+            inclination_deg?: number | null;
+            /**
+             * Magnitude Nt
+             * @description total field |B_E|, nT
+             */
+            magnitude_nt?: number | null;
+            /**
+             * Measured At
+             * Format: date-time
+             * @description the newest of the surveys the values come from
+             */
+            measured_at: string;
+            /**
+             * Noise Peak To Peak Nt
+             * @description largest 5-minute peak-to-peak of the ambient field, nT
+             */
+            noise_peak_to_peak_nt?: number | null;
+        };
+        /** SiteCreate */
+        SiteCreate: {
+            /**
+             * Description
+             * @default
+             */
+            description: string;
+            /** Elevation M */
+            elevation_m?: number | null;
+            /** Latitude Deg */
+            latitude_deg?: number | null;
+            /**
+             * Location
+             * @default
+             */
+            location: string;
+            /** Longitude Deg */
+            longitude_deg?: number | null;
+            /**
+             * Name
+             * @example PTB Braunschweig, Braunbek hall
+             */
+            name: string;
+        };
+        /** SiteDetail */
+        SiteDetail: {
+            ambient: components["schemas"]["SiteAmbient"] | null;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /**
+             * Description
+             * @default
+             */
+            description: string;
+            /** Elevation M */
+            elevation_m?: number | null;
+            /** Id */
+            id: number;
+            /** Latitude Deg */
+            latitude_deg?: number | null;
+            /**
+             * Location
+             * @default
+             */
+            location: string;
+            /** Longitude Deg */
+            longitude_deg?: number | null;
+            /**
+             * Name
+             * @example PTB Braunschweig, Braunbek hall
+             */
+            name: string;
+            /**
+             * Surveys
+             * @description newest first
+             */
+            surveys: components["schemas"]["SiteSurveyRead"][];
+            /**
+             * Version
+             * @description send it back with an edit (PATCH)
+             */
+            version: number;
+        };
+        /** SiteRead */
+        SiteRead: {
+            ambient: components["schemas"]["SiteAmbient"] | null;
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /**
+             * Description
+             * @default
+             */
+            description: string;
+            /** Elevation M */
+            elevation_m?: number | null;
+            /** Id */
+            id: number;
+            /** Latitude Deg */
+            latitude_deg?: number | null;
+            /**
+             * Location
+             * @default
+             */
+            location: string;
+            /** Longitude Deg */
+            longitude_deg?: number | null;
+            /**
+             * Name
+             * @example PTB Braunschweig, Braunbek hall
+             */
+            name: string;
+            /**
+             * Version
+             * @description send it back with an edit (PATCH)
+             */
+            version: number;
+        };
+        /**
+         * SiteSurveyCreate
+         * @description The ambient field at the site at one time (e.g. from an observatory or a survey):
+         *     at least one quantity.
+         */
+        SiteSurveyCreate: {
+            /**
+             * Declination Deg
+             * @description D, positive east of north
+             */
+            declination_deg?: number | null;
+            /**
+             * Inclination Deg
+             * @description I, positive downwards
+             */
+            inclination_deg?: number | null;
+            /**
+             * Magnitude Nt
+             * @description total field |B_E|, nT
+             */
+            magnitude_nt?: number | null;
+            /**
+             * Measured At
+             * Format: date-time
+             * @description with a UTC offset, not in the future
+             */
+            measured_at: string;
+            /**
+             * Noise Peak To Peak Nt
+             * @description largest 5-minute peak-to-peak of the ambient field, nT
+             */
+            noise_peak_to_peak_nt?: number | null;
+            /**
+             * Note
+             * @default
+             */
+            note: string;
+        };
+        /** SiteSurveyRead */
+        SiteSurveyRead: {
+            /**
+             * Created At
+             * Format: date-time
+             */
+            created_at: string;
+            /**
+             * Declination Deg
+             * @description D, positive east of north
+             */
+            declination_deg?: number | null;
+            /** Id */
+            id: number;
+            /**
+             * Inclination Deg
+             * @description I, positive downwards
+             */
+            inclination_deg?: number | null;
+            /**
+             * Magnitude Nt
+             * @description total field |B_E|, nT
+             */
+            magnitude_nt?: number | null;
+            /**
+             * Measured At
+             * Format: date-time
+             */
+            measured_at: string;
+            /**
+             * Noise Peak To Peak Nt
+             * @description largest 5-minute peak-to-peak of the ambient field, nT
+             */
+            noise_peak_to_peak_nt?: number | null;
+            /** Note */
+            note: string;
+            /** Run Id */
+            run_id: number | null;
+            /** Site Id */
+            site_id: number;
+            source: components["schemas"]["SurveySource"];
+        };
+        /**
+         * SiteUpdate
+         * @description The fields that may change; only those given are changed (coordinates may be set to
+         *     null). ``version`` is the one read: a stale edit is refused (409).
+         */
+        SiteUpdate: {
+            /** Description */
+            description?: string | null;
+            /** Elevation M */
+            elevation_m?: number | null;
+            /** Latitude Deg */
+            latitude_deg?: number | null;
+            /** Location */
+            location?: string | null;
+            /** Longitude Deg */
+            longitude_deg?: number | null;
+            /** Name */
+            name?: string | null;
+            /**
+             * Version
+             * @description the site's version as read
+             */
+            version: number;
+        };
+        /**
          * StepStatus
          * @enum {string}
          */
         StepStatus: "recording" | "complete" | "abandoned";
+        /**
+         * SurveySource
+         * @enum {string}
+         */
+        SurveySource: "entered" | "run";
         /** Token */
         Token: {
             /** Access Token */
@@ -2041,6 +4041,23 @@ export interface components {
              */
             token_type: string;
         };
+        /**
+         * UrlConnection
+         * @description An instrument on the network: a serial server (socket://, rfc2217://) or Modbus TCP.
+         */
+        UrlConnection: {
+            /**
+             * Device Id
+             * @description Modbus unit id (slave address)
+             */
+            device_id?: number | null;
+            /**
+             * Url
+             * @example socket://10.0.0.5:4001
+             * @example modbus-tcp://10.0.0.7:502
+             */
+            url: string;
+        };
         /** UserRead */
         UserRead: {
             /** Email */
@@ -2048,6 +4065,68 @@ export interface components {
             /** Id */
             id: number;
             role: components["schemas"]["Role"];
+        };
+        /**
+         * Verification
+         * @description What the laboratory's records say about a certificate number or a file.
+         */
+        Verification: {
+            /** Files */
+            files?: components["schemas"]["VerifiedFile"][];
+            /** Found */
+            found: boolean;
+            /** Issued At */
+            issued_at?: string | null;
+            /** Item */
+            item?: string | null;
+            /** Message */
+            message: string;
+            /** Number */
+            number?: string | null;
+            /** Replaced By Number */
+            replaced_by_number?: string | null;
+            /** Replaces Number */
+            replaces_number?: string | null;
+            /**
+             * Result
+             * @description the result as printed
+             */
+            result?: string | null;
+            /** Revocation Reason */
+            revocation_reason?: string | null;
+            /** Revoked At */
+            revoked_at?: string | null;
+            /** Signing Key Id */
+            signing_key_id?: string | null;
+            /** Status */
+            status?: ("valid" | "amended" | "revoked") | null;
+            /**
+             * Uploaded File
+             * @description which of the certificate's files it is
+             */
+            uploaded_file?: string | null;
+            /**
+             * Uploaded Sha256
+             * @description of the file uploaded
+             */
+            uploaded_sha256?: string | null;
+        };
+        /** VerifiedFile */
+        VerifiedFile: {
+            /**
+             * File
+             * @enum {string}
+             */
+            file: "pdf" | "dcc_xml" | "json_document";
+            /** Sha256 */
+            sha256: string;
+            /**
+             * Signature
+             * @description Ed25519 over the file's bytes, base64
+             */
+            signature: string | null;
+            /** Signature Valid */
+            signature_valid: boolean;
         };
     };
     responses: never;
@@ -2417,6 +4496,169 @@ export interface operations {
             };
         };
     };
+    list_budget_templates_api_v1_budget_templates_get: {
+        parameters: {
+            query?: {
+                /** @description only this procedure's */
+                procedure?: components["schemas"]["Procedure"] | null;
+                /** @description every version, not only the newest of each procedure */
+                all_versions?: boolean;
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Page_BudgetTemplateRead_"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    create_budget_template_api_v1_budget_templates_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["BudgetTemplateCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["BudgetTemplateRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    get_budget_template_api_v1_budget_templates__template_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                template_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["BudgetTemplateRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
     coil_constant_api_v1_calculate_coil_constant_post: {
         parameters: {
             query?: never;
@@ -2621,6 +4863,65 @@ export interface operations {
             };
         };
     };
+    list_certificates_api_v1_certificates_get: {
+        parameters: {
+            query?: {
+                /** @description part of the number */
+                q?: string | null;
+                status?: ("valid" | "amended" | "revoked") | null;
+                procedure?: components["schemas"]["Procedure"] | null;
+                coil_system_id?: number | null;
+                /** @description with a UTC offset */
+                issued_from?: string | null;
+                /** @description with a UTC offset */
+                issued_to?: string | null;
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Page_CertificateRead_"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
     get_certificate_api_v1_certificates__certificate_id__get: {
         parameters: {
             query?: never;
@@ -2679,12 +4980,137 @@ export interface operations {
             };
         };
     };
-    download_pdf_api_v1_certificates__certificate_id__pdf_get: {
+    amend_certificate_api_v1_certificates__certificate_id__amend_post: {
         parameters: {
             query?: never;
             header?: never;
             path: {
                 certificate_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["AmendmentRequest"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CertificateRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    revoke_certificate_api_v1_certificates__certificate_id__revoke_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                certificate_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["RevocationRequest"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CertificateRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    download_api_v1_certificates__certificate_id___rendering__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                certificate_id: number;
+                rendering: "pdf" | "dcc.xml" | "json";
             };
             cookie?: never;
         };
@@ -2696,7 +5122,9 @@ export interface operations {
                     [name: string]: unknown;
                 };
                 content: {
+                    "application/json": unknown;
                     "application/pdf": unknown;
+                    "application/xml": unknown;
                 };
             };
             /** @description Not logged in */
@@ -2740,6 +5168,8 @@ export interface operations {
     list_coil_systems_api_v1_coil_systems_get: {
         parameters: {
             query?: {
+                /** @description part of the name or description */
+                q?: string | null;
                 limit?: number;
                 offset?: number;
             };
@@ -2896,6 +5326,661 @@ export interface operations {
             };
         };
     };
+    update_coil_system_api_v1_coil_systems__coil_system_id__patch: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                coil_system_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["CoilSystemUpdate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CoilSystemRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    get_homogeneity_map_api_v1_coil_systems__coil_system_id__homogeneity_map_get: {
+        parameters: {
+            query?: {
+                plane?: components["schemas"]["MapPlane"];
+                /** @description half the side of the mapped square, m (default: 0.4 × the radius or half the side) */
+                half_size_m?: number | null;
+                /** @description grid points per side */
+                points?: number;
+                /** @description the coil axis mapped (default: the first) */
+                axis?: string | null;
+            };
+            header?: never;
+            path: {
+                coil_system_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HomogeneityMap"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    list_parameter_sets_api_v1_coil_systems__coil_system_id__parameter_sets_get: {
+        parameters: {
+            query?: {
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path: {
+                coil_system_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Page_ParameterSetRead_"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    create_parameter_set_api_v1_coil_systems__coil_system_id__parameter_sets_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                coil_system_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ParameterSetCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ParameterSetRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    parameter_set_from_runs_api_v1_coil_systems__coil_system_id__parameter_sets_from_runs_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                coil_system_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ParameterSetFromRuns"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ParameterSetRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    list_comparisons_api_v1_comparisons_get: {
+        parameters: {
+            query?: {
+                q?: string | null;
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Page_ComparisonRead_"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    create_comparison_api_v1_comparisons_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ComparisonCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ComparisonDetail"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    get_comparison_api_v1_comparisons__comparison_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                comparison_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ComparisonDetail"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    add_entry_api_v1_comparisons__comparison_id__entries_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                comparison_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["EntryCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["EntryRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    import_entries_api_v1_comparisons__comparison_id__import_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                comparison_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "multipart/form-data": components["schemas"]["Body_import_entries_api_v1_comparisons__comparison_id__import_post"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ComparisonDetail"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    download_report_api_v1_comparisons__comparison_id__report_pdf_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                comparison_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/pdf": unknown;
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
     health_api_v1_health_get: {
         parameters: {
             query?: never;
@@ -2921,6 +6006,12 @@ export interface operations {
     list_instruments_api_v1_instruments_get: {
         parameters: {
             query?: {
+                /** @description part of the make, model or serial */
+                q?: string | null;
+                kind?: components["schemas"]["InstrumentKind"] | null;
+                status?: components["schemas"]["InstrumentStatus"] | null;
+                /** @description as of today (UTC); due_soon: due within 30 days */
+                calibration_state?: components["schemas"]["CalibrationState"] | null;
                 limit?: number;
                 offset?: number;
             };
@@ -3244,6 +6335,138 @@ export interface operations {
             };
             /** @description Not found */
             404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    download_certificate_file_api_v1_instruments__instrument_id__certificates__certificate_id__file_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                instrument_id: number;
+                certificate_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description The document as stored */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/pdf": unknown;
+                    "application/xml": unknown;
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    attach_certificate_file_api_v1_instruments__instrument_id__certificates__certificate_id__file_put: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                instrument_id: number;
+                certificate_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "multipart/form-data": components["schemas"]["Body_attach_certificate_file_api_v1_instruments__instrument_id__certificates__certificate_id__file_put"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["InstrumentCertificateRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Larger than 20 MB */
+            413: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -3591,7 +6814,69 @@ export interface operations {
             };
         };
     };
-    issue_certificate_api_v1_runs__run_id__certificate_post: {
+    approve_run_api_v1_runs__run_id__approve_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ReviewComment"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ApprovalRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    get_run_budget_api_v1_runs__run_id__budget_get: {
         parameters: {
             query?: never;
             header?: never;
@@ -3601,6 +6886,191 @@ export interface operations {
             cookie?: never;
         };
         requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunBudgetRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    create_run_budget_version_api_v1_runs__run_id__budget_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["RunBudgetCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunBudgetRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    list_run_budget_versions_api_v1_runs__run_id__budget_versions_get: {
+        parameters: {
+            query?: {
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Page_RunBudgetRead_"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    issue_certificate_api_v1_runs__run_id__certificate_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: {
+            content: {
+                "application/json": components["schemas"]["CertificateRequest"] | null;
+            };
+        };
         responses: {
             /** @description Successful Response */
             200: {
@@ -3954,6 +7424,64 @@ export interface operations {
             };
         };
     };
+    get_record_iaga2002_api_v1_runs__run_id__record_iaga2002_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description the magnetometer record in IAGA-2002 */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "text/plain": unknown;
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
     resume_run_api_v1_runs__run_id__resume_post: {
         parameters: {
             query?: never;
@@ -3972,6 +7500,129 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["RunRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    return_run_api_v1_runs__run_id__return_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ReturnComment"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunReviewRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    list_reviews_api_v1_runs__run_id__reviews_get: {
+        parameters: {
+            query?: {
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Page_RunReviewRead_"];
                 };
             };
             /** @description Not logged in */
@@ -4111,6 +7762,507 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    submit_run_api_v1_runs__run_id__submit_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                run_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ReviewComment"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["RunReviewRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    list_sites_api_v1_sites_get: {
+        parameters: {
+            query?: {
+                /** @description part of the name or location */
+                q?: string | null;
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Page_SiteRead_"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    create_site_api_v1_sites_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["SiteCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["SiteRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    get_site_api_v1_sites__site_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                site_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["SiteDetail"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    update_site_api_v1_sites__site_id__patch: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                site_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["SiteUpdate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["SiteRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    list_site_surveys_api_v1_sites__site_id__surveys_get: {
+        parameters: {
+            query?: {
+                limit?: number;
+                offset?: number;
+            };
+            header?: never;
+            path: {
+                site_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Page_SiteSurveyRead_"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    add_site_survey_api_v1_sites__site_id__surveys_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                site_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["SiteSurveyCreate"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["SiteSurveyRead"];
+                };
+            };
+            /** @description Not logged in */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Role not allowed */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Not found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    verify_file_api_v1_verify_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "multipart/form-data": components["schemas"]["Body_verify_file_api_v1_verify_post"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Verification"];
+                };
+            };
+            /** @description Invalid input */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorBody"];
+                };
+            };
+        };
+    };
+    public_key_api_v1_verify_public_key_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["PublicKey"];
+                };
+            };
+        };
+    };
+    verify_number_api_v1_verify__number__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                number: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Verification"];
                 };
             };
             /** @description Not found */

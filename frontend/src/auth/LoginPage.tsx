@@ -1,6 +1,6 @@
 import { useMutation, useQueryClient } from "@tanstack/react-query";
 import { type FormEvent, useState } from "react";
-import { Navigate, useLocation, useNavigate } from "react-router-dom";
+import { Link, Navigate, useLocation, useNavigate } from "react-router-dom";
 
 import { ErrorMessage } from "../layout/ErrorMessage";
 import { loginMutation } from "./queries";
@@ -66,6 +66,9 @@ export function LoginPage() {
           {login.isPending ? "Logging in…" : "Log in"}
         </button>
       </form>
+      <p>
+        <Link to="/verify">Verify a certificate</Link> <span className="muted">— no login needed.</span>
+      </p>
     </main>
   );
 }

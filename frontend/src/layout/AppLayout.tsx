@@ -18,8 +18,16 @@ export function AppLayout() {
       <header className="topbar">
         <span className="brand">Gausslab</span>
         <nav aria-label="Main">
+          <NavLink to="/" end>Dashboard</NavLink>
           <NavLink to="/coil-systems">Coil systems</NavLink>
+          <NavLink to="/sites">Sites</NavLink>
+          <NavLink to="/instruments">Instruments</NavLink>
           <NavLink to="/runs">Runs</NavLink>
+          <NavLink to="/certificates">Certificates</NavLink>
+          <NavLink to="/comparisons">Comparisons</NavLink>
+          <NavLink to="/budget-templates">Budgets</NavLink>
+          <NavLink to="/audit">Audit trail</NavLink>
+          <NavLink to="/verify">Verify a certificate</NavLink>
         </nav>
         <span className="user">
           {me.data && (

@@ -10,6 +10,7 @@ import { Link, useNavigate, useSearchParams } from "react-router-dom";
 
 import { fieldMessages, messageFor } from "../api/errors";
 import { formatPlain } from "../format/quantity";
+import { InstrumentPicker } from "../instruments/InstrumentPicker";
 import { ErrorMessage, Loading } from "../layout/ErrorMessage";
 import { coilSystemListQuery } from "../lab/queries";
 import { IMPORT_DEFAULTS, type ImportFields, importFormData } from "./importForm";
@@ -22,6 +23,7 @@ export function ImportRecordPage() {
   const [search] = useSearchParams();
   const systems = useQuery(coilSystemListQuery());
   const [files, setFiles] = useState<File[]>([]);
+  const [instrumentIds, setInstrumentIds] = useState<number[]>([]);
   const [chosen, setChosen] = useState<Partial<ImportFields>>({
     ...IMPORT_DEFAULTS,
     ...(search.get("coil_system") ? { coil_system_id: search.get("coil_system")! } : {}),
@@ -54,7 +56,7 @@ export function ImportRecordPage() {
 
   function submit(event: FormEvent<HTMLFormElement>) {
     event.preventDefault();
-    importRun.mutate(importFormData(files, fields));
+    importRun.mutate(importFormData(files, fields, instrumentIds));
   }
 
   const filesError = messageFor(messages, "files");
@@ -203,6 +205,13 @@ export function ImportRecordPage() {
             </details>
 
             <div className="span">
+              <InstrumentPicker
+                id="import-instruments"
+                selected={instrumentIds}
+                onChange={setInstrumentIds}
+                error={messageFor(messages, "instrument_ids")}
+                recordedEarlier
+              />
               <ErrorMessage error={importRun.error} title="The time record was not imported" />
               <button type="submit" disabled={importRun.isPending}>
                 {importRun.isPending ? "Uploading and importing…" : "Import time record"}

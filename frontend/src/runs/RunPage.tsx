@@ -3,9 +3,16 @@ import { Fragment, useEffect, useRef } from "react";
 import { Link, useParams } from "react-router-dom";
 
 import type { Schemas } from "../api/client";
+import { RunBudgetPanel } from "../budgets/RunBudgetPanel";
 import { CertificatePanel } from "../certificates/CertificatePanel";
 import { formatDuration, formatPlain, formatResult, formatUtc } from "../format/quantity";
 import { ErrorMessage, Loading } from "../layout/ErrorMessage";
+import { ReviewPanel } from "../reviews/ReviewPanel";
+import { RunInstruments } from "./RunInstruments";
+import { hasReview } from "../reviews/visibility";
+import { AuditorView } from "./AuditorView";
+import { CovarianceTables } from "./CovarianceTable";
+import { MonteCarloPlot } from "./MonteCarloPlot";
 import { ProgressBar } from "./ProgressBar";
 import type { RunEvent, RunLive } from "./liveStream";
 import {
@@ -92,6 +99,8 @@ export function RunPage() {
         <RunFacts run={data} />
       </section>
 
+      <RunInstruments instruments={data.instruments} />
+
       <EventLog events={events} />
 
       <ErrorMessage error={samples.error} title="Could not load the time record" />
@@ -104,10 +113,18 @@ export function RunPage() {
           <ResultNotes result={data.result} />
           <ResultDetailsTable result={data.result} />
           <RepetitionPlots result={data.result} />
+          <MonteCarloPlot result={data.result} />
+          <CovarianceTables result={data.result} />
         </section>
       )}
 
+      <RunBudgetPanel runId={data.id} state={data.state} result={data.result ?? null} />
+
+      {data.result && hasReview(data.state) && <ReviewPanel run={data} />}
+
       {data.result && canIssueCertificate(data.state) && <CertificatePanel run={data} />}
+
+      <AuditorView runId={data.id} />
     </>
   );
 }

@@ -12,6 +12,7 @@ import { useNavigate } from "react-router-dom";
 import type { Schemas } from "../api/client";
 import { type FieldMessages, fieldMessages, messageFor } from "../api/errors";
 import { formatDuration, formatPlain } from "../format/quantity";
+import { InstrumentPicker } from "../instruments/InstrumentPicker";
 import { ErrorMessage } from "../layout/ErrorMessage";
 import { FieldError, invalidProps, NumberField } from "../layout/FormFields";
 import {
@@ -45,6 +46,7 @@ export function StartRunForm({ coilSystem }: { coilSystem: CoilSystem }) {
   const navigate = useNavigate();
   const queryClient = useQueryClient();
   const [values, setValues] = useState<RunFormValues>(() => initialValues(coilSystem.axes));
+  const [instrumentIds, setInstrumentIds] = useState<number[]>([]);
   const set = (patch: Partial<RunFormValues>) => setValues((old) => ({ ...old, ...patch }));
 
   const start = useMutation({
@@ -64,7 +66,7 @@ export function StartRunForm({ coilSystem }: { coilSystem: CoilSystem }) {
 
   function submit(event: FormEvent<HTMLFormElement>) {
     event.preventDefault();
-    start.mutate(buildRunBody(values, coilSystem.id));
+    start.mutate({ ...buildRunBody(values, coilSystem.id), instrument_ids: instrumentIds });
   }
 
   const plan = formSequenceLength(values);
@@ -145,6 +147,13 @@ export function StartRunForm({ coilSystem }: { coilSystem: CoilSystem }) {
           text={values.interlocks}
           onChange={(interlocks) => set({ interlocks })}
           messages={messages}
+        />
+
+        <InstrumentPicker
+          id="run-instruments"
+          selected={instrumentIds}
+          onChange={setInstrumentIds}
+          error={messageFor(messages, "instrument_ids")}
         />
 
         <p className="hint span" aria-live="polite">

@@ -6,6 +6,7 @@ import { useId, useMemo } from "react";
 
 import { formatQuantity, formatUtc } from "../format/quantity";
 import { Plot, type PlotData, type PlotLayout } from "../plot/Plot";
+import { plotlyUtc } from "../plot/time";
 import { currentAxisOf, currentChannelsOf, FIELD_CHANNEL, latest, type TimeRecord } from "./timeRecord";
 
 const FIELD_COLOUR = "#1f5fa8";
@@ -63,7 +64,7 @@ export function TimeRecordPlot({ runId, record }: { runId: number; record: TimeR
         type: "scatter",
         mode: "lines",
         name: axis === "" ? "Current" : `Current ${axis}`,
-        x: series?.time_ms ?? [],
+        x: (series?.time_ms ?? []).map(plotlyUtc),
         y: series?.value ?? [],
         xaxis: "x",
         yaxis: "y2",
@@ -76,7 +77,7 @@ export function TimeRecordPlot({ runId, record }: { runId: number; record: TimeR
         type: "scatter",
         mode: "lines",
         name: "Total field",
-        x: field?.time_ms ?? [],
+        x: (field?.time_ms ?? []).map(plotlyUtc),
         y: field?.value ?? [],
         xaxis: "x",
         yaxis: "y",

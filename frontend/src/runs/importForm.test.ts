@@ -30,4 +30,10 @@ describe("importFormData", () => {
     expect(form.has("shunt_ohm")).toBe(false);
     expect(form.has("level_tolerance_a")).toBe(false);
   });
+
+  it("sends each instrument used as a repeated instrument_ids field", () => {
+    const form = importFormData([], { ...IMPORT_DEFAULTS, coil_system_id: "1", axis: "X", current_a: "1" }, [7, 12]);
+    expect(form.getAll("instrument_ids")).toEqual(["7", "12"]);
+    expect(importFormData([], { ...IMPORT_DEFAULTS, coil_system_id: "1", axis: "X", current_a: "1" }).has("instrument_ids")).toBe(false);
+  });
 });

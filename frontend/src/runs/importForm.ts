@@ -8,8 +8,9 @@ import type { Schemas } from "../api/client";
 
 type ImportForm = Schemas["RecordImportForm"];
 
-/** The form's text per field (the procedure is always a coil constant). */
-export type ImportFields = Record<Exclude<keyof ImportForm, "procedure">, string>;
+/** The form's text per field (the procedure is always a coil constant; the instruments are
+ * chosen apart). */
+export type ImportFields = Record<Exclude<keyof ImportForm, "procedure" | "instrument_ids">, string>;
 
 /** The server's defaults, as the form starts (blank: computed or not used). */
 export const IMPORT_DEFAULTS: Omit<ImportFields, "coil_system_id" | "axis"> = {
@@ -25,10 +26,15 @@ export const IMPORT_DEFAULTS: Omit<ImportFields, "coil_system_id" | "axis"> = {
 /** Fields sent even when blank: blank has a meaning of its own there. */
 const BLANK_MEANS_NONE: ReadonlySet<keyof ImportFields> = new Set(["drift_limit_nt"]);
 
-export function importFormData(files: readonly File[], fields: ImportFields): FormData {
+export function importFormData(
+  files: readonly File[],
+  fields: ImportFields,
+  instrumentIds: readonly number[] = [],
+): FormData {
   const form = new FormData();
   for (const file of files) form.append("files", file, file.name);
   form.append("procedure", "coil_constant");
+  for (const id of instrumentIds) form.append("instrument_ids", String(id));
   for (const [key, raw] of Object.entries(fields) as [keyof ImportFields, string][]) {
     const text = raw.trim();
     if (text !== "" || BLANK_MEANS_NONE.has(key)) form.append(key, text);

@@ -11,8 +11,11 @@ type Details = Result["details"];
 export const PER_REPETITION_PREFIX = "per_repetition_";
 /** Lists longer than this are left to plots and downloads, not the table. */
 export const SHORT_LIST = 10;
-/** Shown elsewhere on the run page (notes, the excluded list) or plotted. */
-const SHOWN_ELSEWHERE = new Set(["method", "coverage", "excluded"]);
+/**
+ * Shown elsewhere on the run page (notes, the excluded list, the Monte Carlo figure, the
+ * uncertainty budget panel) or plotted.
+ */
+const SHOWN_ELSEWHERE = new Set(["method", "coverage", "excluded", "monte_carlo", "budget"]);
 
 /** Unit suffixes of detail keys, longest first so that "_nt_per_a" wins over "_a". */
 const UNIT_SUFFIXES: [suffix: string, unit: string][] = [

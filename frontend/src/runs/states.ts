@@ -3,8 +3,8 @@ import type { Schemas } from "../api/client";
 export type RunState = Schemas["RunState"];
 
 /** States in which nothing more happens without a person acting: polling stops. */
-const SETTLED: ReadonlySet<RunState> = new Set(["draft", "solved", "reviewed", "approved", "aborted", "failed"]);
-const ISSUABLE: ReadonlySet<RunState> = new Set(["solved", "reviewed", "approved"]);
+const SETTLED: ReadonlySet<RunState> = new Set(["draft", "solved", "submitted", "approved", "aborted", "failed"]);
+const ISSUABLE: ReadonlySet<RunState> = new Set(["solved", "submitted", "approved"]);
 
 export const isSettled = (state: RunState | undefined): boolean =>
   state !== undefined && SETTLED.has(state);
@@ -21,7 +21,7 @@ export const stateLabel: Record<RunState, string> = {
   acquired: "acquired",
   solving: "solving",
   solved: "solved",
-  reviewed: "reviewed",
+  submitted: "awaiting review",
   approved: "approved",
   aborted: "aborted",
   failed: "failed",
