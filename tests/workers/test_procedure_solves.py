@@ -408,3 +408,21 @@ def test_orthogonality_run_end_to_end(client, auth_headers, demo_system, celery_
     assert result["budget_id"] is not None and result["details"]["monte_carlo"]["trials"] > 0
     source = virtual_lab.current_sources["Y"]
     assert source.setpoint_a == 0.0 and source.output_on is False
+
+
+def test_the_orthogonality_result_carries_the_fits_covariance(db_session):
+    """(α, |δ|, γ) of the joint fit: a symmetric positive semi-definite 3×3 matrix whose
+    first diagonal element is the mean of the repetitions' fit variances of the angle."""
+    run = solved(db_session, store(db_session, "orthogonality",
+                                   carry_out(World(seed=14), orthogonality_plan(repetitions=3)),
+                                   {"axes": ["X", "Y"], "current_a": [0.5, 0.5]}))
+    assert run.state == "solved", run.error
+    details = run.result.details
+    covariance = np.array(details["covariance_fit_deg2"]["matrix"])
+    assert details["covariance_fit_deg2"]["parameters"][0] == "angle_deg"
+    assert covariance.shape == (3, 3)
+    np.testing.assert_allclose(covariance, covariance.T, rtol=1e-12, atol=0)
+    assert np.linalg.eigvalsh(covariance).min() >= -1e-15 * np.abs(covariance).max()
+    fit_u = [r["fit_standard_uncertainty_deg"] for r in details["repetitions"]
+             if r.get("accepted")]
+    assert covariance[0, 0] == pytest.approx(np.mean(np.square(fit_u)), rel=1e-9)

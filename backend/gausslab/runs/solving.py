@@ -1020,6 +1020,13 @@ def solve_orthogonality(session: Session, run: Run) -> Result:
         # δ and −δ are indistinguishable from scalar data: |δ| (frame: axis A along x).
         "ambient_elevation_deg": float(np.mean([p.fit.ambient_elevation_deg for p in used])),
         "ambient_azimuth_deg": float(np.mean([p.fit.ambient_azimuth_deg for p in used])),
+        # The joint fit's covariance of (α, |δ|, γ) for one repetition: s²(JᵀJ)⁺, the mean
+        # over the repetitions used (it shows how the angle and the ambient direction trade)
+        "covariance_fit_deg2": {
+            "parameters": ["angle_deg", "ambient_elevation_deg", "ambient_azimuth_deg"],
+            "matrix": np.mean([p.covariance_deg2 for p in used], axis=0),
+            "note": "one repetition's Levenberg–Marquardt covariance, the mean over the "
+                    f"{len(used)} repetitions used"},
         "residual_rms_nt": float(np.sqrt(np.mean(residual**2))),
         "excluded": excluded,
         "residual_test": f"a repetition is refused when its residual rms exceeds "

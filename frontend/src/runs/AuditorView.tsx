@@ -19,9 +19,10 @@ import { ListControls } from "../layout/ListControls";
 
 const PAGE = 20;
 
-const runAuditQuery = (runId: number, offset: number) =>
+// The run's state is part of the key: each change of state is an audit event to show.
+const runAuditQuery = (runId: number, state: string, offset: number) =>
   queryOptions({
-    queryKey: ["audit", "list", { entity: "runs", entity_id: runId, limit: PAGE, offset }],
+    queryKey: ["audit", "list", { entity: "runs", entity_id: runId, limit: PAGE, offset }, state],
     queryFn: async ({ signal }) =>
       unwrap(
         await api.GET("/api/v1/audit", {
@@ -47,9 +48,9 @@ async function downloadRecord(runId: number, format: RecordFormat): Promise<void
   }
 }
 
-export function AuditorView({ runId }: { runId: number }) {
+export function AuditorView({ runId, state }: { runId: number; state: string }) {
   const [offset, setOffset] = useState(0);
-  const events = useQuery({ ...runAuditQuery(runId, offset), placeholderData: keepPreviousData });
+  const events = useQuery({ ...runAuditQuery(runId, state, offset), placeholderData: keepPreviousData });
   const download = useMutation({ mutationFn: (format: RecordFormat) => downloadRecord(runId, format) });
 
   return (

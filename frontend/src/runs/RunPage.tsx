@@ -124,7 +124,7 @@ export function RunPage() {
 
       {data.result && canIssueCertificate(data.state) && <CertificatePanel run={data} />}
 
-      <AuditorView runId={data.id} />
+      <AuditorView runId={data.id} state={data.state} />
     </>
   );
 }
