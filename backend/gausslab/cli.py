@@ -118,7 +118,7 @@ def _demo(args: argparse.Namespace) -> None:
 
     from gausslab.db import session_scope
     from gausslab.migrate import upgrade
-    from gausslab.seed import DEMO_EMAIL, DEMO_PASSWORD, seed_demo
+    from gausslab.seed import DEMO_COLLEAGUES, DEMO_EMAIL, DEMO_PASSWORD, seed_demo
     from gausslab.settings import get_settings
     from gausslab.sim.lab import VirtualLab
 
@@ -135,7 +135,8 @@ def _demo(args: argparse.Namespace) -> None:
         workers = start_workers()
         try:
             print(f"\nGausslab demo: http://{args.host}:{args.port}/")
-            print(f"log in as {DEMO_EMAIL} / {DEMO_PASSWORD}")
+            print(f"log in as {DEMO_EMAIL} / {DEMO_PASSWORD} (technician); to review, sign "
+                  "or audit: " + ", ".join(DEMO_COLLEAGUES.values()) + ", same password")
             print(f"virtual lab (PTB Braunbek coils, thesis Tables 9-18) running "
                   f"{args.acceleration:g}x faster than real time\n", flush=True)
             uvicorn.run("gausslab.app:app", host=args.host, port=args.port)

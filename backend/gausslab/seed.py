@@ -31,6 +31,10 @@ from gausslab.sim.presets import get_preset
 
 DEMO_EMAIL = "demo@gausslab.example"
 DEMO_PASSWORD = "gausslab-demo"
+#: The demo's second persons (four eyes: nobody approves their own run), same password
+DEMO_COLLEAGUES = {Role.reviewer: "reviewer@gausslab.example",
+                   Role.signer: "signer@gausslab.example",
+                   Role.auditor: "auditor@gausslab.example"}
 DEMO_COIL_SYSTEM = "Braunbek B1 (virtual lab)"
 DEMO_SITE = "Virtual lab (PTB preset)"
 #: the Braunbek winding the homogeneity map is drawn for (radius of the inner pair)
@@ -40,10 +44,9 @@ DEMO_GEOMETRY = CoilGeometry(radius_m=0.5)
 def seed_demo(session: Session) -> None:
     """Idempotent: adds what is missing."""
     seed_thesis_comparisons(session)
-    if auth_service.get_by_email(session, DEMO_EMAIL) is None:
-        auth_service.create_user(
-            session, email=DEMO_EMAIL, password=DEMO_PASSWORD, role=Role.technician
-        )
+    for role, email in {Role.technician: DEMO_EMAIL, **DEMO_COLLEAGUES}.items():
+        if auth_service.get_by_email(session, email) is None:
+            auth_service.create_user(session, email=email, password=DEMO_PASSWORD, role=role)
     site = _demo_site(session)
     system = session.scalar(select(CoilSystem).where(CoilSystem.name == DEMO_COIL_SYSTEM))
     if system is not None and (system.site_id is None or system.geometry is None):
