@@ -3,6 +3,7 @@ the virtual lab, started as a new user would, and used for one run."""
 
 import os
 import sys
+from datetime import UTC, datetime
 
 import httpx
 
@@ -33,6 +34,9 @@ def test_demo_runs_a_calibration(tmp_path):
         done = wait_for(finished, timeout=90, what="the demo run")
         assert done["state"] == "solved", done["error"]
         assert abs(done["result"]["value"] - 48143.03) < 1.0
+        # the virtual lab's accelerated clock starts in the past: no record from the future
+        finished_at = datetime.fromisoformat(done["finished_at"])
+        assert finished_at < datetime.now(UTC)
         assert (tmp_path / "demo.sqlite").is_file()
     finally:
         demo.stop()

@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 from gausslab.settings import DEFAULT_DATA_DIR
@@ -106,6 +107,10 @@ def _openapi(_: argparse.Namespace) -> None:
     print(json.dumps(create_app().openapi(), indent=2, sort_keys=True))
 
 
+#: wall seconds after which the demo's accelerated station time reaches the wall clock
+DEMO_CATCH_UP_S = 2 * 3600
+
+
 def _demo(args: argparse.Namespace) -> None:
     """Everything on one machine: SQLite, a folder broker, a worker, the virtual lab."""
     data_dir = Path(os.environ.setdefault("GAUSSLAB_DATA_DIR", str(DEFAULT_DATA_DIR))).resolve()
@@ -128,8 +133,12 @@ def _demo(args: argparse.Namespace) -> None:
         seed_demo(session)
     # The thesis's PTB lab: its site noise and coil settling, the coil currents measured as
     # the voltage over shunts (34401A), and a fluxgate for magnetometer calibrations.
+    # Station time runs `acceleration` times faster than the wall clock: it starts in the
+    # past and meets the wall clock after DEMO_CATCH_UP_S, so that for a demo session the
+    # records (and the calibration dates of certificates) are not in the future.
+    epoch_sim = datetime.now(UTC) - timedelta(seconds=(args.acceleration - 1) * DEMO_CATCH_UP_S)
     lab = VirtualLab(seed=args.seed, acceleration=args.acceleration, preset="ptb",
-                     ammeters="34401a", fluxgate=True)
+                     ammeters="34401a", fluxgate=True, epoch_sim=epoch_sim)
     with lab:
         lab.write_descriptor(settings.station_file)
         workers = start_workers()
