@@ -10,6 +10,7 @@ from sqlalchemy import text
 from gausslab import __version__
 from gausslab.audit.router import router as audit_router
 from gausslab.auth.router import router as auth_router
+from gausslab.auth.router import users_router
 from gausslab.budgets.router import router as budgets_router
 from gausslab.calculate.router import router as calculate_router
 from gausslab.certificates.router import public as verification_router
@@ -84,7 +85,7 @@ def create_app() -> FastAPI:
     install_error_handlers(app)
     document_errors(app)
     document_models(app, MESSAGE_MODELS)
-    for router in [_health_router(), auth_router, lab_router, runs_router, reviews_router,
+    for router in [_health_router(), auth_router, users_router, lab_router, runs_router, reviews_router,
                    live_router, budgets_router, certificates_router, comparisons_router,
                    audit_router, calculate_router, verification_router]:
         app.include_router(router, prefix=API_PREFIX)

@@ -144,8 +144,8 @@ def _demo(args: argparse.Namespace) -> None:
         workers = start_workers()
         try:
             print(f"\nGausslab demo: http://{args.host}:{args.port}/")
-            print(f"log in as {DEMO_EMAIL} / {DEMO_PASSWORD} (technician); to review, sign "
-                  "or audit: " + ", ".join(DEMO_COLLEAGUES.values()) + ", same password")
+            print(f"log in as {DEMO_EMAIL} / {DEMO_PASSWORD} (technician); to review, sign, "
+                  "audit or administer: " + ", ".join(DEMO_COLLEAGUES.values()) + ", same password")
             print(f"virtual lab (PTB Braunbek coils, thesis Tables 9-18) running "
                   f"{args.acceleration:g}x faster than real time\n", flush=True)
             uvicorn.run("gausslab.app:app", host=args.host, port=args.port)

@@ -11,7 +11,10 @@ Endpoints                                             admin  tech  reviewer  sig
 ====================================================  =====  ====  ========  ======  =======
 ``GET`` everything (lists, records, live stream,        ✓      ✓      ✓        ✓       ✓
 audit trail, certificates, ``/auth/me``,
-``/auth/tokens``)
+``/auth/tokens``) but ``/users``
+``GET /users``, ``/users/{id}`` (the accounts: the      ✓      –      –        –       ✓
+audit trail names them; auditors review who
+held which role)
 ``POST /calculate/*`` (stateless, stores nothing)       ✓      ✓      ✓        ✓       ✓
 ``POST /coil-systems``, ``/instruments``,               ✓      ✓      –        –       –
 ``/sites``, ``/sites/{id}/surveys``;
@@ -32,6 +35,8 @@ audit trail, certificates, ``/auth/me``,
 ``POST /comparisons``, ``/comparisons/{id}/entries``,   ✓      ✓      –        –       –
 ``/comparisons/{id}/import``
 ``POST /auth/tokens``, ``/auth/tokens/{id}/revoke``     ✓      ✓      ✓        ✓       –
+``POST /users``, ``PATCH /users/{id}`` (create,         ✓      –      –        –       –
+change the role, deactivate)
 ====================================================  =====  ====  ========  ======  =======
 
 Public (no credential): ``GET /health``, ``POST /auth/token`` (login, throttled),
@@ -96,8 +101,26 @@ def require_roles(*roles: Role):
     return guard
 
 
+def allow_reading(*roles: Role):
+    """Dependency for a read that not every role may make: admin always, and ``roles``
+    (auditor among them if named: reading is not writing)."""
+    allowed = ", ".join(dict.fromkeys([Role.admin.value, *(r.value for r in roles)]))
+
+    def guard(user: CurrentUser) -> User:
+        role = user.acting_role
+        if role != Role.admin and role not in roles:
+            raise HTTPException(status.HTTP_403_FORBIDDEN, detail=f"requires role: {allowed}")
+        return user
+
+    return guard
+
+
 Operator = Annotated[User, Depends(require_roles(Role.technician))]
 # Approval acts (a second person signs off a result): admin, reviewer, signer.
 Reviewer = Annotated[User, Depends(require_roles(Role.reviewer, Role.signer))]
 # Any role that may write (not auditor): for a user's own credentials.
 Writer = Annotated[User, Depends(require_roles(Role.technician, Role.reviewer, Role.signer))]
+# The administration of users: admin only.
+Admin = Annotated[User, Depends(require_roles())]
+# Reading the accounts: admin, and auditor (the audit trail names users).
+UserReader = Annotated[User, Depends(allow_reading(Role.auditor))]

@@ -44,6 +44,24 @@ def _json_safe(value: Any) -> Any:
     return value
 
 
+#: Fields whose values a validation error never echoes (``input`` of ``errors``).
+SECRET_FIELDS = frozenset({"password", "secret"})
+REDACTED = "<redacted>"
+
+
+def _redact(error: dict[str, Any]) -> dict[str, Any]:
+    """The error without any secret it echoes: the input of a secret field, or a secret
+    field inside an echoed object (a missing field echoes the whole body)."""
+    if "input" not in error:
+        return error
+    value = error["input"]
+    if error.get("loc") and str(error["loc"][-1]) in SECRET_FIELDS:
+        value = REDACTED
+    elif isinstance(value, dict):
+        value = {k: REDACTED if k in SECRET_FIELDS else v for k, v in value.items()}
+    return error | {"input": value}
+
+
 def _location(loc: tuple) -> str:
     return ".".join(str(part) for part in loc if part != "body") or "request"
 
@@ -62,7 +80,8 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(RequestValidationError)
     async def validation(_: Request, exc: RequestValidationError) -> JSONResponse:
-        errors = _json_safe(jsonable_encoder(exc.errors(), custom_encoder={Exception: str}))
+        errors = _json_safe(jsonable_encoder([_redact(e) for e in exc.errors()],
+                                             custom_encoder={Exception: str}))
         message = "; ".join(f"{_location(e['loc'])}: {e['msg']}" for e in errors)
         return JSONResponse(
             {"detail": message, "errors": errors},

@@ -34,7 +34,8 @@ DEMO_PASSWORD = "gausslab-demo"
 #: The demo's second persons (four eyes: nobody approves their own run), same password
 DEMO_COLLEAGUES = {Role.reviewer: "reviewer@gausslab.example",
                    Role.signer: "signer@gausslab.example",
-                   Role.auditor: "auditor@gausslab.example"}
+                   Role.auditor: "auditor@gausslab.example",
+                   Role.admin: "admin@gausslab.example"}
 DEMO_COIL_SYSTEM = "Braunbek B1 (virtual lab)"
 DEMO_SITE = "Virtual lab (PTB preset)"
 #: the Braunbek winding the homogeneity map is drawn for (radius of the inner pair)

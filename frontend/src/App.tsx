@@ -23,6 +23,8 @@ import { RunPage } from "./runs/RunPage";
 import { SiteCreatePage } from "./sites/SiteCreatePage";
 import { SiteListPage } from "./sites/SiteListPage";
 import { SitePage } from "./sites/SitePage";
+import { TokensPage } from "./users/TokensPage";
+import { UsersPage } from "./users/UsersPage";
 
 export function App() {
   return (
@@ -57,6 +59,8 @@ export function App() {
         <Route path="comparisons" element={<ComparisonListPage />} />
         <Route path="comparisons/new" element={<ComparisonCreatePage />} />
         <Route path="comparisons/:comparisonId" element={<ComparisonPage />} />
+        <Route path="users" element={<UsersPage />} />
+        <Route path="tokens" element={<TokensPage />} />
         <Route path="*" element={<NotFound />} />
       </Route>
     </Routes>

@@ -19,6 +19,7 @@ EVERYONE_BUT_AUDITOR = {"admin", "technician", "reviewer", "signer"}
 OPERATORS = {"admin", "technician"}
 REVIEWERS = {"admin", "reviewer", "signer"}  # approval acts
 SIGNERS = {"admin", "signer"}  # issue, amend, revoke certificates
+ADMIN = {"admin"}  # the administration of users
 
 # No credential needed: health, login, the OpenAPI document and its viewers, the frontend.
 PUBLIC = {
@@ -74,6 +75,14 @@ WRITES = {
     ("POST", "/api/v1/comparisons"): OPERATORS,
     ("POST", "/api/v1/comparisons/{comparison_id}/entries"): OPERATORS,
     ("POST", "/api/v1/comparisons/{comparison_id}/import"): OPERATORS,
+    ("POST", "/api/v1/users"): ADMIN,
+    ("PATCH", "/api/v1/users/{user_id}"): ADMIN,
+}
+
+# Reads that not every role may make (every other GET: every role).
+READS = {
+    ("GET", "/api/v1/users"): {"admin", "auditor"},  # the audit trail names users
+    ("GET", "/api/v1/users/{user_id}"): {"admin", "auditor"},
 }
 
 MISSING_ID = "2147480000"  # names no record: allowed calls end in 404/422, never a change
@@ -106,7 +115,7 @@ def test_every_route_is_classified():
     unclassified = {(m, p) for m, p in ROUTES - PUBLIC - COMPUTE - set(WRITES) if m != "GET"}
     assert not unclassified, f"new write endpoints: enter them in WRITES with their roles: " \
                              f"{sorted(unclassified)}"
-    stale = (set(WRITES) | COMPUTE) - ROUTES
+    stale = (set(WRITES) | set(READS) | COMPUTE) - ROUTES
     assert not stale, f"entries naming no route of the app: {sorted(stale)}"
     assert MOUNTS <= PUBLIC_MOUNTS, f"new mounts: {sorted(MOUNTS - PUBLIC_MOUNTS)}"
     assert len(GUARDED) >= 30  # the enumeration itself works
@@ -143,7 +152,8 @@ def test_no_credential_is_401_and_says_nothing_else(client, route):
 
 @pytest.mark.parametrize("route", GUARDED, ids=route_id)
 def test_each_role_gets_what_the_matrix_says(client, credentials, route):
-    allowed = WRITES.get(route, set(ROLES))  # reads and calculators: every role
+    # reads and calculators: every role, unless READS says otherwise
+    allowed = WRITES.get(route) or READS.get(route, set(ROLES))
     assert "admin" in allowed and ("auditor" not in allowed or route not in WRITES)
     for (role, kind), headers in credentials.items():
         response = call(client, route, headers)

@@ -24,13 +24,19 @@ class User(Base):
     role: Mapped[Role] = mapped_column(String(20))
     is_active: Mapped[bool] = mapped_column(default=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    # An administrator's edit names the version read: a stale one is refused (409).
+    version: Mapped[int] = mapped_column(default=1, server_default="1")
+    __mapper_args__ = {"version_id_col": version}  # noqa: RUF012 (SQLAlchemy reads it)
 
     # The API token this request authenticated with; set per request, never stored.
     api_token = None
 
     @property
     def acting_role(self) -> Role:
-        """The role this request acts with: the API token's scope, else the user's own role."""
+        """The role this request acts with: the API token's scope, else the user's own role.
+
+        A token's role is at most its owner's (auth/service.py refuses a token whose owner no
+        longer holds its role, and a role change revokes the tokens above the new role)."""
         return Role(self.api_token.role if self.api_token is not None else self.role)
 
 

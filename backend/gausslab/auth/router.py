@@ -1,17 +1,28 @@
 from datetime import UTC, datetime, timedelta
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, HTTPException, Request, status
+from fastapi import APIRouter, Depends, HTTPException, Query, Request, status
 from fastapi.security import OAuth2PasswordRequestForm
 
 from gausslab.auth import service
+from gausslab.auth.models import Role
 from gausslab.auth.ratelimit import LoginLimiter, get_login_limiter
-from gausslab.auth.schemas import ApiTokenCreate, ApiTokenCreated, ApiTokenRead, Token, UserRead
-from gausslab.deps import CurrentUser, SessionDep, Writer
+from gausslab.auth.schemas import (
+    ApiTokenCreate,
+    ApiTokenCreated,
+    ApiTokenRead,
+    Token,
+    UserCreate,
+    UserRead,
+    UserUpdate,
+    UserUpdated,
+)
+from gausslab.deps import Admin, CurrentUser, SessionDep, UserReader, Writer
 from gausslab.errors import ErrorBody
 from gausslab.pagination import Page, Paging, paginate
 
 router = APIRouter(prefix="/auth", tags=["auth"])
+users_router = APIRouter(prefix="/users", tags=["users"])
 
 Limiter = Annotated[LoginLimiter, Depends(get_login_limiter)]
 
@@ -75,3 +86,41 @@ def list_api_tokens(session: SessionDep, user: CurrentUser, paging: Paging) -> P
 @router.post("/tokens/{token_id}/revoke")
 def revoke_api_token(session: SessionDep, user: Writer, token_id: int) -> ApiTokenRead:
     return ApiTokenRead.model_validate(service.revoke_api_token(session, token_id, actor=user))
+
+
+# --- the administration of users ---------------------------------------------------------
+
+
+@users_router.get("")
+def list_users(
+    session: SessionDep, _: UserReader, paging: Paging,
+    q: Annotated[str | None, Query(max_length=320, description="part of the email")] = None,
+    role: Role | None = None,
+    active: Annotated[bool | None, Query(description="true: active users only; false: "
+                                         "deactivated ones only")] = None,
+) -> Page[UserRead]:
+    """The accounts by email (admin and auditor: the audit trail names users)."""
+    return paginate(session, service.users_query(q=q, role=role, active=active), paging,
+                    UserRead)
+
+
+@users_router.post("", status_code=status.HTTP_201_CREATED)
+def create_user(session: SessionDep, admin: Admin, data: UserCreate) -> UserRead:
+    """A new active account; email taken → 409, password under the policy → 422."""
+    return UserRead.model_validate(service.create_user(
+        session, email=data.email, password=data.password, role=data.role, actor=admin))
+
+
+@users_router.get("/{user_id}")
+def get_user(session: SessionDep, _: UserReader, user_id: int) -> UserRead:
+    return UserRead.model_validate(service.get_user(session, user_id))
+
+
+@users_router.patch("/{user_id}")
+def update_user(session: SessionDep, admin: Admin, user_id: int, data: UserUpdate) -> UserUpdated:
+    """Change the role or deactivate; ``version`` is the one read (stale: 409). Deactivated:
+    the user's sessions and API tokens are refused at once. A new role revokes the user's API
+    tokens above it. The last active admin cannot be demoted or deactivated (422)."""
+    user, revoked = service.update_user(session, user_id, data, actor=admin)
+    return UserUpdated(**UserRead.model_validate(user).model_dump(),
+                       revoked_api_token_ids=revoked)

@@ -2,6 +2,7 @@ import { useQuery, useQueryClient } from "@tanstack/react-query";
 import { NavLink, Outlet } from "react-router-dom";
 
 import { meQuery } from "../auth/queries";
+import { canReadUsers } from "../auth/roles";
 import { clearToken } from "../auth/session";
 
 export function AppLayout() {
@@ -28,6 +29,8 @@ export function AppLayout() {
           <NavLink to="/budget-templates">Budgets</NavLink>
           <NavLink to="/audit">Audit trail</NavLink>
           <NavLink to="/verify">Verify a certificate</NavLink>
+          {canReadUsers(me.data?.role) && <NavLink to="/users">Users</NavLink>}
+          <NavLink to="/tokens">API tokens</NavLink>
         </nav>
         <span className="user">
           {me.data && (
