@@ -17,11 +17,12 @@ from typing import Any
 from pydantic_core import to_jsonable_python
 from sqlalchemy import ColumnElement, Select, func, inspect, select
 from sqlalchemy.orm import Session, selectinload
+from sqlalchemy.orm.exc import StaleDataError
 
 from gausslab.audit.models import AuditEvent
 from gausslab.auth.models import User
 from gausslab.db import session_factory
-from gausslab.errors import Invalid
+from gausslab.errors import Conflict, Invalid
 from gausslab.models import Base
 
 #: The ``actor`` filter value that selects events done by no user (workers, imports).
@@ -107,6 +108,38 @@ def record_update(
     if not changes:
         return None
     return record(session, actor=actor, action=action, entity=entity, changes=changes)
+
+
+# --- versioned records: an edit from a stale copy is refused, never merged ---------------
+def changed_since(what: str, entity_id: int, version: int) -> Conflict:
+    """The 409 of an edit made from ``version`` when the record has moved on."""
+    return Conflict(f"version: {what} {entity_id} was changed by someone else since "
+                    f"version {version}; reload it and apply your change again")
+
+
+def check_version(entity: Any, version: int, what: str) -> None:
+    if version != entity.version:
+        raise changed_since(what, entity.id, version)
+
+
+def apply_update(session: Session, entity: Any, changes: Mapping[str, Any], *, version: int,
+                 what: str, actor: User | None) -> None:
+    """Set ``changes`` on ``entity`` (a record with a ``version_id_col``) read at
+    ``version``, audited with before and after. A stale version is a 409, checked here and
+    again by the UPDATE itself (… WHERE version = the one read), so that a write racing
+    ours between the read and the flush is refused as well."""
+    check_version(entity, version, what)
+    if not changes:
+        return
+    before = snapshot(entity, *changes)
+    for name, value in changes.items():
+        setattr(entity, name, value)
+    record_update(session, actor=actor, entity=entity, before=before)
+    try:
+        session.flush()
+    except StaleDataError:
+        session.rollback()
+        raise changed_since(what, entity.id, version) from None
 
 
 # --- reading the trail -------------------------------------------------------------------

@@ -30,7 +30,6 @@ from argon2.exceptions import InvalidHashError, VerifyMismatchError
 from sqlalchemy import select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
-from sqlalchemy.orm.exc import StaleDataError
 
 from gausslab.audit import service as audit
 from gausslab.auth import policy
@@ -105,11 +104,6 @@ def get_user(session: Session, user_id: int) -> User:
     return user
 
 
-def _user_changed_since(user_id: int, version: int) -> Conflict:
-    return Conflict(f"version: user {user_id} was changed by someone else since version "
-                    f"{version}; reload it and apply your change again")
-
-
 def _keep_an_active_admin(session: Session, user: User, field: str) -> None:
     """Refuse (422) an edit that would leave the lab without an active admin.
 
@@ -156,8 +150,7 @@ def update_user(session: Session, user_id: int, data: UserUpdate, *,
     tokens revoked because they are above the new role.
     """
     user = get_user(session, user_id)
-    if data.version != user.version:
-        raise _user_changed_since(user.id, data.version)
+    audit.check_version(user, data.version, "user")
     changes = {name: value for name, value in
                data.model_dump(exclude_unset=True, exclude={"version"}).items()
                if value != getattr(user, name)}
@@ -167,16 +160,8 @@ def update_user(session: Session, user_id: int, data: UserUpdate, *,
     stays_active = changes.get("is_active", user.is_active)
     if user.role == Role.admin and user.is_active and not (stays_admin and stays_active):
         _keep_an_active_admin(session, user, "is_active" if not stays_active else "role")
-    before = audit.snapshot(user, *changes)
     old_role = Role(user.role)
-    for name, value in changes.items():
-        setattr(user, name, value)
-    audit.record_update(session, actor=actor, entity=user, before=before)
-    try:
-        session.flush()  # UPDATE … WHERE version = the one read
-    except StaleDataError:  # changed by another request between our read and write
-        session.rollback()
-        raise _user_changed_since(user_id, data.version) from None
+    audit.apply_update(session, user, changes, version=data.version, what="user", actor=actor)
     revoked = []
     if "role" in changes:
         revoked = _revoke_tokens_above(session, user, actor=actor, before=old_role)

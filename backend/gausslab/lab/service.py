@@ -10,7 +10,6 @@ from pydantic import ValidationError
 from sqlalchemy import and_, or_, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session, defer, selectinload
-from sqlalchemy.orm.exc import StaleDataError
 
 from gausslab.audit import service as audit
 from gausslab.auth.models import User
@@ -56,30 +55,6 @@ from gausslab.runs.models import Procedure, Run, RunState, run_instruments
 from gausslab.science import homogeneity
 
 
-def _changed_since_read(what: str, entity_id: int, version: int) -> Conflict:
-    return Conflict(f"version: {what} {entity_id} was changed by someone else since "
-                    f"version {version}; reload it and apply your change again")
-
-
-def _apply_update(session: Session, entity, changes: dict[str, Any], *, version: int,
-                  what: str, actor: User | None) -> None:
-    """Set ``changes`` on ``entity`` read at ``version``; audited with before and after;
-    a stale version (checked here and in the UPDATE itself) is a 409."""
-    if version != entity.version:
-        raise _changed_since_read(what, entity.id, version)
-    if not changes:
-        return
-    before = audit.snapshot(entity, *changes)
-    for name, value in changes.items():
-        setattr(entity, name, value)
-    audit.record_update(session, actor=actor, entity=entity, before=before)
-    try:
-        session.flush()  # UPDATE … WHERE version = the one read
-    except StaleDataError:  # changed by another request between our read and write
-        session.rollback()
-        raise _changed_since_read(what, entity.id, version) from None
-
-
 # --- sites -------------------------------------------------------------------------------
 def sites_query(q: str | None = None):
     """Sites by name; ``q``: a case-insensitive part of the name or location."""
@@ -120,7 +95,7 @@ def update_site(session: Session, site_id: int, data: SiteUpdate, *,
     changes = data.model_dump(exclude_unset=True, exclude={"version"})
     if "name" in changes and data.version == site.version:
         _site_name_free(session, changes["name"], other_than=site.id)
-    _apply_update(session, site, changes, version=data.version, what="site", actor=actor)
+    audit.apply_update(session, site, changes, version=data.version, what="site", actor=actor)
     return site
 
 
@@ -211,7 +186,7 @@ def update_coil_system(session: Session, coil_system_id: int, data: CoilSystemUp
                 raise Conflict(f"a coil system named {data.name!r} already exists")
         if "site_id" in changes:
             _existing_site(session, changes["site_id"])
-    _apply_update(session, coil_system, changes, version=data.version, what="coil system",
+    audit.apply_update(session, coil_system, changes, version=data.version, what="coil system",
                   actor=actor)
     if "site_id" in changes:
         session.expire(coil_system, ["site"])
@@ -521,26 +496,11 @@ def update_instrument(session: Session, instrument_id: int, data: InstrumentUpda
     """Change the fields given (status, interval, connection, accuracy); audited with their
     before and after."""
     instrument = get_instrument(session, instrument_id)
-    if data.version != instrument.version:
-        raise _changed_since(instrument, data.version)
     given = data.model_fields_set - {"version"}
     changes = {name: value for name, value in data.model_dump().items() if name in given}
-    if changes:
-        before = audit.snapshot(instrument, *changes)
-        for name, value in changes.items():
-            setattr(instrument, name, value)
-        audit.record_update(session, actor=actor, entity=instrument, before=before)
-        try:
-            session.flush()  # UPDATE … WHERE version = the one read
-        except StaleDataError:  # changed by another request between our read and write
-            session.rollback()
-            raise _changed_since(instrument, data.version) from None
+    audit.apply_update(session, instrument, changes, version=data.version, what="instrument",
+                       actor=actor)
     return instrument
-
-
-def _changed_since(instrument: Instrument, version: int) -> Conflict:
-    return Conflict(f"version: instrument {instrument.id} was changed by someone else since "
-                    f"version {version}; reload it and apply your change again")
 
 
 def certificates_query(instrument_id: int):
