@@ -4,7 +4,7 @@
  * its three files. The filters live in the URL.
  */
 import { keepPreviousData, useQuery } from "@tanstack/react-query";
-import { Link, useSearchParams } from "react-router-dom";
+import { Link } from "react-router-dom";
 
 import { fieldMessages, messageFor } from "../api/errors";
 import { localInputToUtcIso, utcIsoToLocalInput } from "../audit/filters";
@@ -13,6 +13,8 @@ import { plainMessage } from "../instruments/formErrors";
 import { ErrorMessage, Loading } from "../layout/ErrorMessage";
 import { FieldError, invalidProps } from "../layout/FormFields";
 import { FilterSelect, ListControls, ListToolbar, SearchBox } from "../layout/ListControls";
+import { oneOf } from "../layout/listParams";
+import { useListParams } from "../layout/useListParams";
 import { type Procedure, PROCEDURES, procedureName } from "../runs/procedures";
 import { CertificateDownloads } from "./CertificateDownloads";
 import { CertificateStatusBadge, statusText } from "./CertificateStatus";
@@ -21,13 +23,8 @@ import { verifyHref } from "./verification";
 
 const PAGE = 50;
 
-const oneOf = <T extends string>(value: string | null, allowed: readonly T[]): T | "" =>
-  value !== null && (allowed as readonly string[]).includes(value) ? (value as T) : "";
-
-type Key = keyof CertificateFilters | "offset";
-
 export function CertificateListPage() {
-  const [params, setParams] = useSearchParams();
+  const { params, offset, set: setFilter } = useListParams();
   const filters: CertificateFilters = {
     q: params.get("q") ?? "",
     status: oneOf<CertificateStatus>(params.get("status"), CERTIFICATE_STATUSES),
@@ -35,24 +32,9 @@ export function CertificateListPage() {
     issued_from: params.get("issued_from") ?? "",
     issued_to: params.get("issued_to") ?? "",
   };
-  const offset = Math.max(0, Number(params.get("offset")) || 0);
   const certificates = useQuery({ ...certificateListQuery(filters, PAGE, offset), placeholderData: keepPreviousData });
   const messages = fieldMessages(certificates.error);
   const error = (field: string) => plainMessage(messageFor(messages, field));
-
-  /** Change one filter; any change goes back to the first page. */
-  function setFilter(key: Key, value: string) {
-    setParams(
-      (old) => {
-        const next = new URLSearchParams(old);
-        if (value) next.set(key, value);
-        else next.delete(key);
-        if (key !== "offset") next.delete("offset");
-        return next;
-      },
-      { replace: key === "q" },
-    );
-  }
 
   const filtered = Object.values(filters).some(Boolean);
 

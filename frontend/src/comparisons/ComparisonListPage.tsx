@@ -1,35 +1,22 @@
 /** Inter-laboratory comparisons: our results against other laboratories', found by title. */
 import { keepPreviousData, useQuery } from "@tanstack/react-query";
-import { Link, useSearchParams } from "react-router-dom";
+import { Link } from "react-router-dom";
 
 import { meQuery } from "../auth/queries";
 import { canOperate } from "../auth/roles";
 import { formatUtc } from "../format/quantity";
 import { ErrorMessage, Loading } from "../layout/ErrorMessage";
 import { ListControls, ListToolbar, SearchBox } from "../layout/ListControls";
+import { useListParams } from "../layout/useListParams";
 import { comparisonListQuery } from "./queries";
 
 const PAGE = 50;
 
 export function ComparisonListPage() {
-  const [params, setParams] = useSearchParams();
+  const { params, offset, set: set } = useListParams();
   const me = useQuery(meQuery());
   const q = params.get("q") ?? "";
-  const offset = Math.max(0, Number(params.get("offset")) || 0);
   const comparisons = useQuery({ ...comparisonListQuery(q, PAGE, offset), placeholderData: keepPreviousData });
-
-  function set(key: "q" | "offset", value: string) {
-    setParams(
-      (old) => {
-        const next = new URLSearchParams(old);
-        if (value) next.set(key, value);
-        else next.delete(key);
-        if (key !== "offset") next.delete("offset");
-        return next;
-      },
-      { replace: key === "q" },
-    );
-  }
 
   return (
     <>

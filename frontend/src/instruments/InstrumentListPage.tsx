@@ -1,10 +1,12 @@
 import { keepPreviousData, useQuery } from "@tanstack/react-query";
-import { Link, useSearchParams } from "react-router-dom";
+import { Link } from "react-router-dom";
 
 import { meQuery } from "../auth/queries";
 import { canOperate } from "../auth/roles";
 import { ErrorMessage, Loading } from "../layout/ErrorMessage";
 import { FilterSelect, ListControls, ListToolbar, SearchBox } from "../layout/ListControls";
+import { oneOf } from "../layout/listParams";
+import { useListParams } from "../layout/useListParams";
 import { CalibrationBadge } from "./CalibrationBadge";
 import {
   CALIBRATION_STATES,
@@ -22,12 +24,9 @@ import { type InstrumentFilters, instrumentListQuery } from "./queries";
 
 const PAGE = 50;
 
-const oneOf = <T extends string>(value: string | null, allowed: readonly T[]): T | "" =>
-  value !== null && (allowed as readonly string[]).includes(value) ? (value as T) : "";
-
 /** The instrument register: search, filters and the calibration state of each, kept in the URL. */
 export function InstrumentListPage() {
-  const [params, setParams] = useSearchParams();
+  const { params, offset, set: setFilter } = useListParams();
   const me = useQuery(meQuery());
   const filters: InstrumentFilters = {
     q: params.get("q") ?? "",
@@ -35,22 +34,7 @@ export function InstrumentListPage() {
     status: oneOf<InstrumentStatus>(params.get("status"), INSTRUMENT_STATUSES),
     calibration_state: oneOf<CalibrationState>(params.get("calibration_state"), CALIBRATION_STATES),
   };
-  const offset = Math.max(0, Number(params.get("offset")) || 0);
   const instruments = useQuery({ ...instrumentListQuery(filters, PAGE, offset), placeholderData: keepPreviousData });
-
-  /** Change one filter; any change goes back to the first page. */
-  function setFilter(key: keyof InstrumentFilters | "offset", value: string) {
-    setParams(
-      (old) => {
-        const next = new URLSearchParams(old);
-        if (value) next.set(key, value);
-        else next.delete(key);
-        if (key !== "offset") next.delete("offset");
-        return next;
-      },
-      { replace: key === "q" },
-    );
-  }
 
   const filtered = Object.values(filters).some(Boolean);
 

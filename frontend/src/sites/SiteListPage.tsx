@@ -1,11 +1,12 @@
 import { keepPreviousData, useQuery } from "@tanstack/react-query";
-import { Link, useSearchParams } from "react-router-dom";
+import { Link } from "react-router-dom";
 
 import { meQuery } from "../auth/queries";
 import { canOperate } from "../auth/roles";
 import { formatUtc } from "../format/quantity";
 import { ErrorMessage, Loading } from "../layout/ErrorMessage";
 import { ListControls, ListToolbar, SearchBox } from "../layout/ListControls";
+import { useListParams } from "../layout/useListParams";
 import { formatCoordinates, formatOptional } from "./format";
 import { siteListQuery } from "./queries";
 
@@ -13,24 +14,10 @@ const PAGE = 50;
 
 /** The sites where coil systems stand, with the ambient field in force at each; search and page in the URL. */
 export function SiteListPage() {
-  const [params, setParams] = useSearchParams();
+  const { params, offset, set: setParam } = useListParams();
   const me = useQuery(meQuery());
   const q = params.get("q") ?? "";
-  const offset = Math.max(0, Number(params.get("offset")) || 0);
   const sites = useQuery({ ...siteListQuery(q, PAGE, offset), placeholderData: keepPreviousData });
-
-  function setParam(key: "q" | "offset", value: string) {
-    setParams(
-      (old) => {
-        const next = new URLSearchParams(old);
-        if (value && value !== "0") next.set(key, value);
-        else next.delete(key);
-        if (key === "q") next.delete("offset");
-        return next;
-      },
-      { replace: key === "q" },
-    );
-  }
 
   return (
     <>

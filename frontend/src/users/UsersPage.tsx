@@ -1,6 +1,5 @@
 import { keepPreviousData, useMutation, useQuery, useQueryClient } from "@tanstack/react-query";
 import { type FormEvent, useState } from "react";
-import { useSearchParams } from "react-router-dom";
 
 import { fieldMessages, messageFor } from "../api/errors";
 import { meQuery } from "../auth/queries";
@@ -11,6 +10,7 @@ import { FieldError, invalidProps } from "../layout/FormFields";
 import { FilterSelect, ListControls, ListToolbar, SearchBox } from "../layout/ListControls";
 import { SaveError } from "../layout/SaveError";
 import { TextField } from "../layout/TextField";
+import { useListParams } from "../layout/useListParams";
 import {
   editWarning,
   emptyUserForm,
@@ -39,7 +39,7 @@ const ACTIVE_OPTIONS = [
 
 /** The accounts: search, filters and paging in the URL; an admin creates users and edits role and state. */
 export function UsersPage() {
-  const [params, setParams] = useSearchParams();
+  const { params, offset, set: setFilter } = useListParams();
   const me = useQuery(meQuery());
   const role = me.data?.role;
   const admin = canManageUsers(role);
@@ -49,24 +49,9 @@ export function UsersPage() {
     role: isRole(params.get("role")) ? (params.get("role") as Role) : "",
     active: active === "true" || active === "false" ? active : "",
   };
-  const offset = Math.max(0, Number(params.get("offset")) || 0);
   const readable = canReadUsers(role);
   const users = useQuery({ ...userListQuery(filters, PAGE, offset), placeholderData: keepPreviousData, enabled: readable });
   const [notice, setNotice] = useState<string | null>(null);
-
-  /** Change one filter; any change goes back to the first page. */
-  function setFilter(key: keyof UserFilters | "offset", value: string) {
-    setParams(
-      (old) => {
-        const next = new URLSearchParams(old);
-        if (value) next.set(key, value);
-        else next.delete(key);
-        if (key !== "offset") next.delete("offset");
-        return next;
-      },
-      { replace: key === "q" },
-    );
-  }
 
   if (me.isPending) return <Loading what="your account" />;
   if (!readable) {
