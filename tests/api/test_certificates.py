@@ -332,3 +332,44 @@ def test_verification_by_number_ignores_case_and_blanks(people):
     certificate = issue(people, approved_run(people))
     found = get({}, f"/api/v1/verify/ {certificate['number'].lower()} ").json()
     assert found["found"] and found["number"] == certificate["number"]
+
+
+def test_an_orthogonality_certificate_states_the_angle_in_degrees(people):
+    from sqlalchemy import select
+
+    from gausslab.auth.models import User
+    from gausslab.db import session_scope
+    from gausslab.lab.models import CoilAxis, CoilSystem
+    from gausslab.runs.models import Result, Run
+
+    with session_scope() as session:
+        operator = session.scalar(select(User).where(User.email == people["tech"]["X-Email"]))
+        coil = CoilSystem(name=f"Angles {secrets.token_hex(4)}", kind="helmholtz", axes=[
+            CoilAxis(name=n, orientation=o, approx_constant_nt_per_a=46_500, resistance_ohm=12,
+                     max_current_a=1.2) for n, o in (("X", "N-S"), ("Y", "E-W"))])
+        started = datetime(2026, 12, 11, 8, tzinfo=UTC)
+        run = Run(procedure="orthogonality", state="solved", coil_system=coil, operator=operator,
+                  station="sim", parameters={"axes": ["X", "Y"], "current_a": [0.5, 0.5],
+                                             "repetitions": 3, "dead_band_s": 3.0},
+                  started_at=started, finished_at=started + timedelta(minutes=40))
+        session.add(run)
+        session.flush()
+        session.add(Result(run=run, quantity="angle between axes X and Y", unit="deg",
+                           value=90.0067, standard_uncertainty=0.0021, coverage_factor=2.0,
+                           expanded_uncertainty=0.0042, software_version="test", details={
+                               "n": 3, "coverage": "k = 2 (normal distribution)",
+                               "per_repetition_deg": [90.0065, None, 90.0069],
+                               "repetition_time_s": [0.0, 800.0, 1600.0],
+                               "excluded": [[1, "residual too large"]]}))
+        run_id = run.id
+    assert post(people["tech"], f"/api/v1/runs/{run_id}/submit", {}).status_code == 200
+    approved = post(people["reviewer"], f"/api/v1/runs/{run_id}/approve", {}).json()
+    assert approved["parameter_set_version"] == 1
+    certificate = issue(people, run_id)
+    xml = get(people["tech"], f"/api/v1/certificates/{certificate['id']}/dcc.xml").content
+    assert dcc_problems(xml) == []
+    assert b"<si:unit>\\degree</si:unit>" in xml and b"<si:value>90.0067</si:value>" in xml
+    pdf = get(people["tech"], f"/api/v1/certificates/{certificate['id']}/pdf").content
+    text = "\n".join(page.extract_text() for page in PdfReader(io.BytesIO(pdf)).pages)
+    assert "Angle between axes X and Y: 90.0067 deg ± 0.0042 deg" in text
+    assert "#1: residual too large" in text and "Levenberg" in text
