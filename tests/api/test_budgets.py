@@ -690,7 +690,12 @@ def test_monte_carlo_agrees_with_gum_for_the_demo_case(client, auth_headers, lab
     assert mc["standard_uncertainty"] == pytest.approx(result.standard_uncertainty, rel=0.02)
     assert abs(mc["mean"] - result.value) < 0.05 * result.standard_uncertainty
     assert len(mc["histogram"]["counts"]) == 60 and len(mc["histogram"]["edges"]) == 61
-    assert sum(mc["histogram"]["counts"]) == 200_000
+    # the central 99.9 % of the trials, the far tails counted apart; both 95 % intervals in it
+    histogram = mc["histogram"]
+    assert sum(histogram["counts"]) + histogram["outside"] == 200_000 - mc["failed_trials"]
+    assert histogram["outside"] <= 0.001 * 200_000 + 2
+    assert histogram["edges"][0] < min(mc["interval_95"][0], mc["shortest_interval_95"][0])
+    assert histogram["edges"][-1] > max(mc["interval_95"][1], mc["shortest_interval_95"][1])
 
     # The same trials as the library's own fixed-M run with that seed.
     from gausslab.runs.solving import coil_constant_budget_model

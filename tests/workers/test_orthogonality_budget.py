@@ -168,7 +168,12 @@ def test_the_solve_evaluates_the_budget_as_gum_says(client, auth_headers, db_ses
          table["estimate"] + table["expanded_uncertainty_95"]])
     assert mc["standard_uncertainty"] == pytest.approx(u, rel=0.02)
     assert len(mc["histogram"]["counts"]) == 60 and len(mc["histogram"]["edges"]) == 61
-    assert sum(mc["histogram"]["counts"]) == mc["trials"]
+    # the central 99.9 % of the trials, the far tails counted apart; both 95 % intervals in it
+    histogram = mc["histogram"]
+    assert sum(histogram["counts"]) + histogram["outside"] == mc["trials"] - mc["failed_trials"]
+    assert histogram["outside"] <= 0.001 * mc["trials"] + 2
+    assert histogram["edges"][0] < min(mc["interval_95"][0], mc["shortest_interval_95"][0])
+    assert histogram["edges"][-1] > max(mc["interval_95"][1], mc["shortest_interval_95"][1])
     assert "GUM (JCGM 100)" in details["uncertainty_basis"]
     assert f"budget version {used.version}" in details["method"]
 

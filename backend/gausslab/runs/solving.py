@@ -584,6 +584,23 @@ def _budget_tables(gum: Budget, model: MeasurementModel, row_of: Mapping[str, st
     return rows, inputs
 
 
+#: the share of the trials a displayed histogram spans (the far tails would squeeze it)
+DISPLAYED_SHARE = 0.999
+
+
+def _display_histogram(sample: np.ndarray) -> dict[str, Any]:
+    """MONTE_CARLO_BINS bins over the central DISPLAYED_SHARE of the successful trials
+    (widened by 5 %), and how many trials lie outside them."""
+    y = np.sort(sample[np.isfinite(sample)])
+    tail = (1 - DISPLAYED_SHARE) / 2
+    lo, hi = float(y[int(tail * (y.size - 1))]), float(y[int((1 - tail) * (y.size - 1))])
+    pad = 0.05 * (hi - lo) if hi > lo else max(abs(lo), 1.0) * 1e-9
+    edges = np.linspace(lo - pad, hi + pad, MONTE_CARLO_BINS + 1)
+    counts = np.histogram(y, bins=edges)[0]
+    return {"edges": edges, "counts": counts, "outside": int(y.size - counts.sum()),
+            "spans": f"the central {DISPLAYED_SHARE:.1%} of the trials"}
+
+
 def _budget_monte_carlo(model: MeasurementModel, gum: Budget, *,
                                trials: int = MONTE_CARLO_TRIALS) -> tuple[dict, bool]:
     """M trials of the model in blocks (montecarlo.run's streams and seed), summarised with a
@@ -606,7 +623,7 @@ def _budget_monte_carlo(model: MeasurementModel, gum: Budget, *,
         "standard_uncertainty": mc.standard_uncertainty,
         "coverage_probability": mc.coverage_probability,
         "interval_95": list(mc.interval), "shortest_interval_95": list(mc.shortest_interval),
-        "histogram": {"edges": mc.histogram_edges, "counts": mc.histogram_counts},
+        "histogram": _display_histogram(sample),
         "gum_interval_95": list(check.gum_interval),
         "validation": {"d_low": check.d_low, "d_high": check.d_high,
                        "tolerance": check.tolerance, "n_dig": VALIDATION_DIGITS,

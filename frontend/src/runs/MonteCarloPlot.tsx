@@ -80,6 +80,12 @@ export function MonteCarloPlot({ result }: { result: Result }) {
         <Plot data={data} layout={layout} height={320}
               label={`Histogram of the Monte Carlo trials of the ${result.quantity} in ${unit}, with the 95 % intervals`} />
       )}
+      {mc.histogram && mc.outsideHistogram !== null && mc.outsideHistogram > 0 && (
+        <p className="muted">
+          The histogram spans the central 99.9 % of the trials; {mc.outsideHistogram} lie beyond it (they are
+          in the intervals and the standard uncertainty).
+        </p>
+      )}
       <p className={mc.gumValidated === false ? "warning" : undefined}>{verdictText(mc)}</p>
       <dl className="facts">
         <dt>Trials (seed)</dt>

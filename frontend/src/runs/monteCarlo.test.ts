@@ -48,6 +48,12 @@ describe("the Monte Carlo of a result", () => {
     expect(mc.histogram!.counts).toEqual([10, 90, 85, 15]);
   });
 
+  it("counts the trials beyond the histogram's range", () => {
+    const mc = monteCarloOf({ monte_carlo: { ...MC, histogram: { ...MC.histogram, outside: 17 } } })!;
+    expect(mc.outsideHistogram).toBe(17);
+    expect(monteCarloOf({ monte_carlo: MC })!.outsideHistogram).toBeNull();
+  });
+
   it("is null without one, and leaves out what is missing or malformed", () => {
     expect(monteCarloOf({})).toBeNull();
     expect(monteCarloOf({ monte_carlo: null })).toBeNull();

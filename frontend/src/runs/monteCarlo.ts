@@ -24,6 +24,8 @@ export interface MonteCarloSummary {
   gumValidated: boolean | null;
   validation: { dLow: number; dHigh: number; tolerance: number } | null;
   histogram: HistogramBars | null;
+  /** trials beyond the histogram's range (it spans the central part; the tails are counted) */
+  outsideHistogram: number | null;
 }
 
 const isRecord = (v: unknown): v is Record<string, unknown> => v !== null && typeof v === "object" && !Array.isArray(v);
@@ -74,6 +76,7 @@ export function monteCarloOf(details: { [key: string]: unknown }): MonteCarloSum
         ? { dLow: v["d_low"], dHigh: v["d_high"], tolerance: v["tolerance"] }
         : null,
     histogram,
+    outsideHistogram: isRecord(mc["histogram"]) ? numberOr(mc["histogram"]["outside"]) : null,
   };
 }
 
