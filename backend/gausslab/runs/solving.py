@@ -780,6 +780,23 @@ class _PlusRepeatability:
         return self.function(values) + np.asarray(values[self.name])
 
 
+class _RowInputs:
+    """Model inputs made from a run budget's rows, each remembering the row it came from."""
+
+    def __init__(self, rows: Sequence[Mapping[str, Any]], *, needed: Sequence[str]) -> None:
+        self.by_key = {row["key"]: row for row in rows}
+        if missing := [key for key in needed if key not in self.by_key]:
+            raise ValueError(f"the budget has no {', '.join(missing)} row")
+        self.inputs: list[Input] = []
+        self.row_of: dict[str, str] = {}
+
+    def add(self, key: str, name: str, estimate: float, *, reading: float, unit: str,
+            description: str) -> None:
+        self.inputs.append(_row_input(self.by_key[key], name, estimate, reading=reading,
+                                      unit=unit, description=description))
+        self.row_of[name] = key
+
+
 def orthogonality_budget_model(*, rows: Sequence[Mapping[str, Any]],
                                readings: Mapping[str, Any], axes: Sequence[str],
                                constants_nt_per_a: Mapping[str, float],
@@ -799,25 +816,15 @@ def orthogonality_budget_model(*, rows: Sequence[Mapping[str, Any]],
     ``orthogonality_budget`` gives its implicit-function sensitivities), the same model with
     the repeatability (GUM and Monte Carlo) and the budget row of each input.
     """
-    by_key = {row["key"]: row for row in rows}
     first, second = axes
     constant_keys = [f"constant_{first}", f"constant_{second}"]
-    missing = [key for key in ("current", "magnetometer", "ambient_stability", *constant_keys)
-               if key not in by_key]
-    if missing:
-        raise ValueError(f"the budget has no {', '.join(missing)} row")
+    built = _RowInputs(rows, needed=("current", "magnetometer", "ambient_stability",
+                                     *constant_keys))
+    inputs, row_of, add = built.inputs, built.row_of, built.add
     currents = np.asarray(readings["currents_a"], dtype=float)
     fields = np.asarray(readings["field_nt"], dtype=float)
     ambient = float(readings["ambient_nt"])
     k = fields.size
-    inputs: list[Input] = []
-    row_of: dict[str, str] = {}
-
-    def add(key: str, name: str, estimate: float, *, reading: float, unit: str,
-            description: str) -> None:
-        inputs.append(_row_input(by_key[key], name, estimate, reading=reading, unit=unit,
-                                 description=description))
-        row_of[name] = key
 
     names_a, names_b, names_f = ([f"I_{first}{j}" for j in range(k)],
                                  [f"I_{second}{j}" for j in range(k)],
@@ -1227,19 +1234,10 @@ def magnetometer_budget_inputs(*, rows: Sequence[Mapping[str, Any]], sequence: M
     """The type B inputs of the eq. 33 solve over ``sequence`` with each one's distribution
     and scale from the budget row it comes from (estimates: the mean readings and the coil
     parameters the solve used), and the row of each input."""
-    by_key = {row["key"]: row for row in rows}
-    needed = ["current", "magnetometer", "ambient_stability",
-              *(f"constant_{a}" for a in COIL_AXES), *(f"angle_{k}" for k in ANGLE_KEYS)]
-    if missing := [key for key in needed if key not in by_key]:
-        raise ValueError(f"the budget has no {', '.join(missing)} row")
-    inputs: list[Input] = []
-    row_of: dict[str, str] = {}
-
-    def add(key: str, name: str, estimate: float, *, reading: float, unit: str,
-            description: str) -> None:
-        inputs.append(_row_input(by_key[key], name, estimate, reading=reading, unit=unit,
-                                 description=description))
-        row_of[name] = key
+    built = _RowInputs(rows, needed=("current", "magnetometer", "ambient_stability",
+                                     *(f"constant_{a}" for a in COIL_AXES),
+                                     *(f"angle_{k}" for k in ANGLE_KEYS)))
+    inputs, row_of, add = built.inputs, built.row_of, built.add
 
     n = len(sequence.field_nt)
     for k in range(n):
