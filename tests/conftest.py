@@ -173,11 +173,27 @@ def celery_worker(database, redis_broker, virtual_lab) -> Iterator[list[Process]
     """Real Celery worker processes: this run's station queue, and solve + reports."""
     from gausslab.cli import compute_queues, station_queue, worker_command
 
+    _abort_runs_left_queued()
     workers = [Process(worker_command(station_queue(), concurrency=1), ready="ready."),
                Process(worker_command(compute_queues(), concurrency=2), ready="ready.")]
     yield workers
     for worker in workers:
         worker.stop()
+
+
+def _abort_runs_left_queued() -> None:
+    """Runs that tests without a station queued (to check creation rules) would otherwise
+    all be acquired, and solved, before the first test that waits for its own run."""
+    from sqlalchemy import select
+
+    from gausslab.db import session_scope
+    from gausslab.runs.models import Run, RunState
+    from gausslab.runs.service import transition
+
+    with session_scope() as session:
+        for run in session.scalars(select(Run).where(Run.state == RunState.queued)):
+            transition(session, run, RunState.aborted,
+                       error="left queued by a test that needed no station")
 
 
 def free_port() -> int:
@@ -197,7 +213,7 @@ def live_server(celery_worker, demo_data) -> Iterator[str]:
     server = Process(
         [sys.executable, "-m", "uvicorn", "gausslab.app:app", "--host", "127.0.0.1",
          "--port", str(port)],
-        ready="Application startup complete",
+        ready="Uvicorn running on",  # the socket is bound (startup completes before that)
     )
     yield f"http://127.0.0.1:{port}"
     server.stop()

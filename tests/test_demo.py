@@ -17,7 +17,7 @@ def test_demo_runs_a_calibration(tmp_path):
     env = {k: v for k, v in os.environ.items() if not k.startswith("GAUSSLAB_")}
     env["GAUSSLAB_DATA_DIR"] = str(tmp_path)
     demo = Process([sys.executable, "-m", "gausslab.cli", "demo", "--port", str(port)],
-                   ready="Application startup complete", env=env)
+                   ready="Uvicorn running on", env=env)
     try:
         assert any(DEMO_EMAIL in line and DEMO_PASSWORD in line for line in demo.output)
         api = httpx.Client(base_url=f"http://127.0.0.1:{port}/api/v1", timeout=10)
