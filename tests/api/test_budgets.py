@@ -452,8 +452,10 @@ def test_without_instruments_the_template_defaults_say_why(client, auth_headers,
 
 
 def test_an_edit_is_version_2_a_stale_one_409_and_bad_rows_422(client, auth_headers, lab):
+    # long enough (2.5 h of station time) that a station worker, when one runs in this
+    # session, cannot acquire and solve it before the edits: its budget stays editable
     run = start_run(client, auth_headers, lab["system"],
-                    [lab["gsm19"], lab["dvm"], lab["shunt"]])
+                    [lab["gsm19"], lab["dvm"], lab["shunt"]], repetitions=50, dwell_s=60)
     url = f"/api/v1/runs/{run['id']}/budget"
     try:
         first = budget_of(client, auth_headers, run["id"])

@@ -2,7 +2,7 @@ import { describe, expect, it } from "vitest";
 
 import { histogramBars, monteCarloOf, verdictText, verticalLine } from "./monteCarlo";
 
-// what the coil-constant solver stores in details.monte_carlo (backend runs/solving.py), shortened
+// what the coil-constant solver stores in details.monte_carlo (backend runs/solving/), shortened
 const MC = {
   trials: 200000,
   failed_trials: 0,

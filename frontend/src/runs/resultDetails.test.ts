@@ -3,7 +3,7 @@ import { describe, expect, it } from "vitest";
 import { repetitionsOf } from "./RepetitionPlot";
 import { describeKey, detailRows, formatDetailValue, labelOf, repetitionSeries, unitSlug } from "./resultDetails";
 
-// what the coil-constant solver stores (backend runs/solving.py), shortened
+// what the coil-constant solver stores (backend runs/solving/), shortened
 const COIL_CONSTANT = {
   quantity: "coil constant",
   unit: "nT/A",
