@@ -4,6 +4,7 @@ the virtual lab, started as a new user would, and used for one run."""
 import os
 import sys
 from datetime import UTC, datetime
+from pathlib import Path
 
 import httpx
 
@@ -41,3 +42,22 @@ def test_demo_runs_a_calibration(tmp_path):
     finally:
         demo.stop()
     assert demo.popen.returncode is not None
+    # and no worker of it outlives it (they run in process groups of their own)
+    wait_for(lambda: not processes_with_data_dir(tmp_path), timeout=15,
+             what="the demo's workers to stop")
+
+
+def processes_with_data_dir(data_dir) -> list[int]:
+    """The processes whose environment names ``data_dir`` as GAUSSLAB_DATA_DIR (Linux)."""
+    wanted = f"GAUSSLAB_DATA_DIR={data_dir}".encode()
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                environ = (entry / "environ").read_bytes().split(b"\0")
+                state = (entry / "stat").read_text().split()[2]
+            except OSError:  # gone meanwhile, or not ours to read
+                continue
+            if wanted in environ and state != "Z":
+                found.append(int(entry.name))
+    return found

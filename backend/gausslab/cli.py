@@ -4,6 +4,7 @@ import argparse
 import getpass
 import json
 import os
+import signal
 import subprocess
 import sys
 from datetime import UTC, datetime, timedelta
@@ -48,11 +49,34 @@ def compute_queues() -> str:
 
 
 def start_workers() -> list[subprocess.Popen]:
-    """A station worker (one task at a time: it owns the instruments) and a compute worker."""
-    return [
-        subprocess.Popen(worker_command(station_queue(), concurrency=1)),
-        subprocess.Popen(worker_command(compute_queues(), concurrency=2)),
-    ]
+    """A station worker (one task at a time: it owns the instruments) and a compute worker,
+    each in a process group of its own (with its pool processes) for stop_workers."""
+    return [subprocess.Popen(worker_command(queues, concurrency=n), start_new_session=True)
+            for queues, n in ((station_queue(), 1), (compute_queues(), 2))]
+
+
+def stop_workers(workers: list[subprocess.Popen], *, grace_s: float = 10.0) -> None:
+    """Warm shutdown (SIGTERM); a worker still there after ``grace_s`` is killed with its
+    pool processes, so that no worker outlives the demo."""
+    for worker in workers:
+        _signal_group(worker, signal.SIGTERM)
+    for worker in workers:
+        try:
+            worker.wait(timeout=grace_s)
+        except subprocess.TimeoutExpired:
+            _signal_group(worker, signal.SIGKILL)
+            worker.wait()
+
+
+def _exit_on_signal(signum: int, _frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
+def _signal_group(worker: subprocess.Popen, signum: int) -> None:
+    try:
+        os.killpg(worker.pid, signum)
+    except ProcessLookupError:
+        pass
 
 
 def _worker(args: argparse.Namespace) -> None:
@@ -148,12 +172,12 @@ def _demo(args: argparse.Namespace) -> None:
                   "audit or administer: " + ", ".join(DEMO_COLLEAGUES.values()) + ", same password")
             print(f"virtual lab (PTB Braunbek coils, thesis Tables 9-18) running "
                   f"{args.acceleration:g}x faster than real time\n", flush=True)
+            # uvicorn re-raises the SIGTERM it handled once it has shut down; as an exception
+            # here it reaches the finally, which stops the workers (in groups of their own)
+            signal.signal(signal.SIGTERM, _exit_on_signal)
             uvicorn.run("gausslab.app:app", host=args.host, port=args.port)
         finally:
-            for worker in workers:
-                worker.terminate()
-            for worker in workers:
-                worker.wait(timeout=30)
+            stop_workers(workers)
 
 
 def _keygen(args: argparse.Namespace) -> None:

@@ -1,6 +1,6 @@
 /**
  * A result's Monte Carlo propagation (details.monte_carlo, JCGM 101; backend
- * runs/solving.py) made ready to draw: the histogram's bars, the two 95 % coverage intervals
+ * runs/solving/) made ready to draw: the histogram's bars, the two 95 % coverage intervals
  * (probabilistically symmetric and shortest), the GUM interval and the validation verdict. Pure.
  */
 
