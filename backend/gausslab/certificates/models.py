@@ -7,6 +7,9 @@ from gausslab.auth.models import User
 from gausslab.db import Base, UTCDateTime, utcnow
 from gausslab.runs.models import Result
 
+#: the renderings of a certificate, by column
+RENDERINGS = ("pdf", "dcc_xml", "json_document")
+
 
 class Certificate(Base):
     """An issued calibration certificate; immutable once written (the database refuses any
@@ -43,6 +46,16 @@ class Certificate(Base):
         foreign_keys=[replaces_id], viewonly=True, uselist=False,
         primaryjoin="Certificate.id == remote(Certificate.replaces_id)")
     revocation: Mapped["CertificateRevocation | None"] = relationship(viewonly=True)
+
+    def issued_file(self, name: str) -> tuple[bytes | None, str | None, str | None]:
+        """(content, SHA-256, signature) of one rendering: ``pdf``, ``dcc_xml`` or
+        ``json_document`` (the PDF's hash is the column ``sha256``)."""
+        digest, signature = {
+            "pdf": (self.sha256, self.pdf_signature),
+            "dcc_xml": (self.dcc_sha256, self.dcc_signature),
+            "json_document": (self.json_sha256, self.json_signature),
+        }[name]
+        return getattr(self, name), digest, signature
 
     @property
     def issued_by_email(self) -> str:

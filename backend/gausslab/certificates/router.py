@@ -79,14 +79,10 @@ def download(session: SessionDep, _: CurrentUser, certificate_id: int,
     """One rendering exactly as issued, with its hash and signature in the headers."""
     certificate = service.get_certificate(session, certificate_id)
     column, media_type, extension = FILES[rendering]
-    content = getattr(certificate, column)
+    content, digest, signature = certificate.issued_file(column)
     if content is None:
         raise Invalid(f"certificate {certificate.number} was issued before {rendering} "
                       "renderings existed; only its PDF is on file")
-    digest = {"pdf": certificate.sha256, "dcc_xml": certificate.dcc_sha256,
-              "json_document": certificate.json_sha256}[column]
-    signature = {"pdf": certificate.pdf_signature, "dcc_xml": certificate.dcc_signature,
-                 "json_document": certificate.json_signature}[column]
     headers = {"Content-Disposition": f'attachment; filename="{certificate.number}.{extension}"',
                "X-Content-SHA256": digest}
     if signature:

@@ -26,7 +26,7 @@ from gausslab.certificates.document import (
     ReportedResult,
     Standard,
 )
-from gausslab.certificates.models import Certificate, CertificateRevocation
+from gausslab.certificates.models import RENDERINGS, Certificate, CertificateRevocation
 from gausslab.certificates.pdf import render_pdf
 from gausslab.certificates.rounding import reported
 from gausslab.certificates.schemas import CertificateRequest
@@ -364,8 +364,6 @@ def certificates_query(*, q: str | None = None, status: str | None = None,
 
 
 # -- public verification ------------------------------------------------------------------
-FILES = ("pdf", "dcc_xml", "json_document")
-
 
 def find_by_number(session: Session, number: str) -> Certificate | None:
     """By number, whatever its case and surrounding blanks (numbers are GL-YYYY-NNNNNN)."""
@@ -382,8 +380,7 @@ def find_by_file(session: Session, content: bytes) -> tuple[Certificate | None, 
         Certificate.json_sha256 == digest)))
     if certificate is None:
         return None, "", digest
-    which = ("pdf" if certificate.sha256 == digest else
-             "dcc_xml" if certificate.dcc_sha256 == digest else "json_document")
+    which = next(name for name in RENDERINGS if certificate.issued_file(name)[1] == digest)
     return certificate, which, digest
 
 
@@ -391,13 +388,10 @@ def file_facts(certificate: Certificate) -> list[dict[str, Any]]:
     """Each file's hash and signature, the signature checked against the stored bytes."""
     key = signing.signing_key()
     out = []
-    for name, digest, signature in (
-            ("pdf", certificate.sha256, certificate.pdf_signature),
-            ("dcc_xml", certificate.dcc_sha256, certificate.dcc_signature),
-            ("json_document", certificate.json_sha256, certificate.json_signature)):
+    for name in RENDERINGS:
+        content, digest, signature = certificate.issued_file(name)
         if digest is None:
             continue
-        content = getattr(certificate, name)
         out.append({"file": name, "sha256": digest, "signature": signature,
                     "signature_valid": bool(signature) and certificate.signing_key_id
                     == key.key_id and signing.verify(content, signature, key.public)})
